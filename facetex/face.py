@@ -1,0 +1,128 @@
+"""A face: an image and its template, with the checks that tie them together.
+
+:class:`Face` is what the prototype and transform functions take and return.
+Its image is either held in memory (``image``) or read from ``path`` when
+needed (:meth:`Face.pixels`), so a list of a thousand faces costs only their
+templates until the pixels are used, one at a time.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from .errors import FacetexError
+from .imageio import read_image
+from .template import Template, read_tem, tem_path_for
+
+#: A point more than this fraction of the image size outside the image is an error.
+OUTSIDE_TOLERANCE = 0.25
+
+
+@dataclass(frozen=True, eq=False)
+class Face:
+    """An image with its template.
+
+    Attributes
+    ----------
+    template : Template
+        Points ``(x, y)`` in pixels of this image, origin top-left.
+    image : ndarray, shape (height, width, 3), float32 RGB in [0, 1], optional
+        The pixels, if held in memory.
+    path : Path, optional
+        The image file, read on demand when ``image`` is None.
+    size : (height, width)
+        The image size in pixels.
+    """
+
+    template: Template
+    image: np.ndarray | None = None
+    path: Path | None = None
+    size: tuple[int, int] | None = None
+
+    def __post_init__(self):
+        if self.image is None and self.path is None:
+            raise ValueError("a Face needs an image or a path")
+        if self.image is not None:
+            object.__setattr__(self, "size", tuple(self.image.shape[:2]))
+
+    def pixels(self) -> np.ndarray:
+        """The image, float32 RGB ``(height, width, 3)`` in [0, 1] (read from disk if needed)."""
+        if self.image is not None:
+            return self.image
+        img = read_image(self.path)
+        if self.size is not None and img.shape[:2] != tuple(self.size):
+            raise FacetexError("image changed size while facetex was running", self.path)
+        return img
+
+    @property
+    def name(self) -> str:
+        return self.path.stem if self.path is not None else "face"
+
+    @property
+    def points(self) -> np.ndarray:
+        return self.template.points
+
+
+def image_size(path: str | os.PathLike) -> tuple[int, int]:
+    """``(height, width)`` of an image file, from its header when possible."""
+    try:
+        from PIL import Image  # header only, no decoding
+
+        with Image.open(path) as im:
+            w, h = im.size
+        return h, w
+    except Exception:  # not a format Pillow knows: decode it
+        return read_image(path).shape[:2]
+
+
+def check_points(template: Template, size: tuple[int, int], path: str | os.PathLike) -> None:
+    """Raise :class:`FacetexError` if a point lies far outside an image of ``size`` (h, w)."""
+    h, w = size
+    p = template.points
+    mx, my = OUTSIDE_TOLERANCE * w, OUTSIDE_TOLERANCE * h
+    bad = (p[:, 0] < -mx) | (p[:, 0] > w - 1 + mx) | (p[:, 1] < -my) | (p[:, 1] > h - 1 + my)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise FacetexError(
+            f"point {i} at ({p[i, 0]:.1f}, {p[i, 1]:.1f}) is far outside the {w} x {h} image "
+            "(wrong template for this image?)", path)
+
+
+def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None = None,
+              *, load: bool = False) -> Face:
+    """A :class:`Face` from an image file and its ``.tem`` (default: beside the image).
+
+    The template is read and checked against the image size now; the pixels
+    are read now only if ``load`` is true, otherwise when first needed.
+    Raises :class:`FacetexError` naming the file at fault.
+    """
+    image_path = Path(image_path)
+    tem_path = tem_path_for(image_path) if tem_path is None else Path(tem_path)
+    if not image_path.exists():
+        raise FacetexError("image not found", image_path)
+    if not tem_path.exists():
+        raise FacetexError(f"no template beside the image (expected {tem_path.name})", image_path)
+    template = read_tem(tem_path)
+    if load:
+        img = read_image(image_path)
+        check_points(template, img.shape[:2], tem_path)
+        return Face(template, img, image_path)
+    size = image_size(image_path)
+    check_points(template, size, tem_path)
+    return Face(template, None, image_path, size)
+
+
+def check_compatible(faces, what: str = "faces") -> None:
+    """Raise :class:`FacetexError` unless all faces have the same number of points."""
+    if not faces:
+        raise FacetexError(f"no {what} given")
+    n0 = faces[0].template.n_points
+    for f in faces[1:]:
+        if f.template.n_points != n0:
+            raise FacetexError(
+                f"template has {f.template.n_points} points but {faces[0].name} has {n0}; "
+                "all faces must use the same template layout", f.path)

@@ -1,0 +1,109 @@
+"""Prototypes: the average of a set of delineated faces (paper section 2, eq. 1-3).
+
+1. The prototype shape is the mean of the members' point sets after alignment
+   (:func:`facetex.align.mean_shape`), framed at the members' mean position,
+   size and orientation, so it does not depend on the order of the inputs.
+2. Every member is warped into that shape (one triangulation, reused) and the
+   colours are averaged per pixel in float32 (eq. 3).
+
+Streaming: members are read, warped and added to running sums one at a time
+(a few in parallel), so memory does not grow with the number of faces.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from . import align as _align
+from .errors import FacetexError
+from .face import Face, check_compatible
+from .parallel import imap
+from .progress import track
+from .warp import Mesh, densify
+
+
+def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
+    """The members' common image size ``(height, width)``.
+
+    Different sizes are an error unless ``resize``, in which case the most
+    common size is used (ties: the largest).
+    """
+    sizes = Counter(tuple(f.size) for f in faces)
+    if len(sizes) == 1:
+        return next(iter(sizes))
+    if not resize:
+        (s0, _), (s1, _) = sizes.most_common(2)
+        odd = next(f for f in faces if tuple(f.size) == s1)
+        raise FacetexError(
+            f"image is {s1[1]} x {s1[0]} but others are {s0[1]} x {s0[0]}; "
+            "an average needs one size (pass --resize to scale every face to the most common size)", odd.path)
+    return max(sizes, key=lambda s: (sizes[s], s[0] * s[1]))
+
+
+def _scaled(face: Face, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """The face's pixels and points, scaled to ``size`` (h, w) if it differs."""
+    img = face.pixels()
+    pts = face.points
+    if img.shape[:2] != tuple(size):
+        sy, sx = size[0] / img.shape[0], size[1] / img.shape[1]
+        img = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+        # Pixel centres at integers: x' = (x + 0.5) * s - 0.5
+        pts = (pts + 0.5) * np.array([sx, sy]) - 0.5
+    return img, pts
+
+
+def scaled_points(face: Face, size: tuple[int, int]) -> np.ndarray:
+    """The face's points ``(n, 2)`` (x, y pixels) as they are after scaling its image to ``size``."""
+    h, w = face.size
+    if (h, w) == tuple(size):
+        return face.points
+    return (face.points + 0.5) * np.array([size[1] / w, size[0] / h]) - 0.5
+
+
+def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
+            densify_lines: int = 0, workers: int | None = None, progress: bool = False) -> Face:
+    """The shape-and-colour prototype of ``faces`` (eq. 1-3).
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        The members; all with the same template layout and, unless
+        ``resize``, the same image size. Points are ``(x, y)`` pixels.
+    align : {"procrustes", "two-point", "none"}
+        How shapes are aligned before averaging (see :func:`facetex.align.mean_shape`).
+    resize : bool
+        Scale members of a different size to the most common size.
+    densify_lines : int
+        Extra correspondences per template-line segment for the warp.
+    workers : int, optional
+        Threads for the per-face work (default: all CPUs).
+    progress : bool
+        Show a progress bar on a terminal.
+
+    Returns
+    -------
+    Face
+        ``image``: float32 RGB ``(height, width, 3)`` in [0, 1]; ``template``:
+        the mean shape with the first member's lines.
+    """
+    faces = list(faces)
+    check_compatible(faces)
+    size = common_size(faces, resize)
+    shapes = np.stack([scaled_points(f, size) for f in faces])
+    mean = _align.mean_shape(shapes, align)
+    lines = faces[0].template.lines
+    mesh = Mesh(densify(mean, lines, densify_lines), size)
+
+    def warp_member(face: Face) -> np.ndarray:
+        img, pts = _scaled(face, size)
+        return mesh.warp(img, densify(pts, lines, densify_lines))
+
+    total = np.zeros(size + (3,), dtype=np.float32)
+    for warped in track(imap(warp_member, faces, workers), len(faces), "average", progress):
+        total += warped
+    total *= np.float32(1.0 / len(faces))
+    return Face(faces[0].template.with_points(mean), total)

@@ -1,0 +1,247 @@
+"""Piecewise-linear image warping over a Delaunay triangulation.
+
+A warp moves an image so that its template points ``src`` land on ``dst``.
+It is computed backwards: for every output pixel we find the destination
+triangle it lies in and map it, with that triangle's affine map, to a
+position in the source image, which is then sampled bilinearly
+(``cv2.remap``).
+
+- **No holes.** Anchors on the output border (``ANCHORS_PER_SIDE`` per side)
+  join the triangulation, so every output pixel lies in some triangle. The
+  anchors' source positions follow the least-squares similarity that takes
+  ``dst`` to ``src``: away from the face, the image moves rigidly with it.
+- **No folds.** A triangle *folds* when its orientation differs between
+  destination and source, which would map two output regions onto one source
+  region. Folded triangles are repaired by moving the source position of their
+  vertices: first (up to ``SMOOTH_ROUNDS`` rounds) each such vertex takes the
+  mean displacement of its neighbours; if folds remain, their displacement from
+  the border similarity is halved each round, which ends at the (fold-free)
+  similarity itself. The repaired map is one-to-one; template points inside a
+  repaired region are then matched approximately, not exactly.
+- **One triangulation, reused.** :class:`Mesh` holds everything that depends
+  on the destination only (triangles, the per-pixel triangle labels, the pixel
+  grid), so warping many faces into one prototype shape pays for it once.
+
+Coordinates: ``(x, y)`` pixels, origin top-left, pixel centres at integers.
+"""
+
+from __future__ import annotations
+
+import cv2
+import numpy as np
+from scipy.spatial import Delaunay
+
+from . import align
+
+ANCHORS_PER_SIDE = 8
+SMOOTH_ROUNDS = 20
+_SHRINK_ROUNDS = 40
+
+
+def border_anchors(height: int, width: int, per_side: int = ANCHORS_PER_SIDE) -> np.ndarray:
+    """Points spaced along a rectangle one pixel outside the image, ``(k, 2)`` (x, y)."""
+    xs = np.linspace(-1.0, width, per_side + 1)
+    ys = np.linspace(-1.0, height, per_side + 1)
+    top = np.c_[xs, np.full_like(xs, -1.0)]
+    bottom = np.c_[xs, np.full_like(xs, float(height))]
+    left = np.c_[np.full_like(ys[1:-1], -1.0), ys[1:-1]]
+    right = np.c_[np.full_like(ys[1:-1], float(width)), ys[1:-1]]
+    return np.vstack([top, bottom, left, right])
+
+
+def densify(points: np.ndarray, lines, per_segment: int) -> np.ndarray:
+    """Add ``per_segment`` evenly spaced points between consecutive points of each line.
+
+    ``points`` is ``(n, 2)`` (x, y pixels); ``lines`` a sequence of
+    :class:`~facetex.template.Line`. The result is ``(n + m, 2)``: the original
+    points first. Applying it to both shapes of a warp with the same lines gives
+    extra correspondences along the contours.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if per_segment <= 0:
+        return points
+    fr = (np.arange(1, per_segment + 1) / (per_segment + 1))[:, None]
+    extra = []
+    for line in lines:
+        idx = list(line.indices) + ([line.indices[0]] if line.closed and len(line.indices) > 2 else [])
+        for i, j in zip(idx[:-1], idx[1:]):
+            if i != j:
+                extra.append(points[i] + fr * (points[j] - points[i]))
+    return np.vstack([points] + extra) if extra else points
+
+
+class Mesh:
+    """The destination side of a warp: triangulation and per-pixel triangle labels.
+
+    Parameters
+    ----------
+    dst_points : ndarray, shape (n, 2)
+        Destination template points, ``(x, y)`` pixels.
+    shape : (height, width)
+        Output image size.
+    """
+
+    def __init__(self, dst_points: np.ndarray, shape: tuple[int, int]):
+        self.shape = (int(shape[0]), int(shape[1]))
+        h, w = self.shape
+        self.n_points = len(dst_points)
+        self.anchors = border_anchors(h, w)
+        self.vertices = np.vstack([np.asarray(dst_points, dtype=np.float64), self.anchors])
+        tri = Delaunay(self.vertices, qhull_options="Qbb Qc Qz Q12")
+        self.triangles = _orient_ccw(self.vertices, tri.simplices.astype(np.int64))
+        self.labels = _rasterise(self.vertices, self.triangles, self.shape, tri)
+        # Inverse of each destination triangle's homogeneous vertex matrix,
+        # so a source triangle gives its affine map by one product.
+        D = np.concatenate([self.vertices[self.triangles], np.ones((len(self.triangles), 3, 1))], axis=2)
+        self._dst_inv = np.linalg.pinv(D)  # (T, 3, 3); pinv copes with slivers
+        self._neighbours = _neighbours(self.triangles, len(self.vertices))
+        ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
+        self._x, self._y = xs.ravel(), ys.ravel()
+
+    # ---------------------------------------------------------------- source side
+    def source_vertices(self, src_points: np.ndarray) -> np.ndarray:
+        """Source positions of all mesh vertices (points then anchors), folds repaired.
+
+        ``src_points`` is ``(n, 2)`` (x, y pixels in the source image),
+        corresponding to the mesh's destination points.
+        """
+        src_points = np.asarray(src_points, dtype=np.float64)
+        if src_points.shape != (self.n_points, 2):
+            raise ValueError(f"expected {self.n_points} source points, got {src_points.shape}")
+        sim = align.similarity_fit(self.vertices[: self.n_points], src_points)
+        src = np.vstack([src_points, align.apply(sim, self.anchors)])
+        return self._unfold(src, sim)
+
+    def folded(self, src_vertices: np.ndarray) -> np.ndarray:
+        """Boolean ``(T,)``: triangles whose orientation flips (or collapses) in the source."""
+        return _signed_area(src_vertices, self.triangles) <= 1e-9 * _signed_area(
+            self.vertices, self.triangles).clip(min=1.0)
+
+    def _unfold(self, src: np.ndarray, sim) -> np.ndarray:
+        bad = self.folded(src)
+        if not bad.any():
+            return src
+        movable = np.zeros(len(src), dtype=bool)
+        movable[: self.n_points] = True
+        rigid = align.apply(sim, self.vertices)  # the fold-free similarity map
+        disp = src - rigid
+        for round_ in range(SMOOTH_ROUNDS + _SHRINK_ROUNDS):
+            verts = np.unique(self.triangles[bad])
+            verts = verts[movable[verts]]
+            if round_ < SMOOTH_ROUNDS:
+                disp[verts] = np.array([disp[self._neighbours[v]].mean(axis=0) for v in verts])
+            else:
+                # Shrink fold vertices and their neighbours toward the similarity.
+                ring = np.unique(np.concatenate([verts] + [self._neighbours[v] for v in verts]))
+                ring = ring[movable[ring]]
+                disp[ring] *= 0.5
+            src = rigid + disp
+            bad = self.folded(src)
+            if not bad.any():
+                return src
+        disp[movable] = 0.0  # last resort: the pure similarity, fold-free by construction
+        return rigid + disp
+
+    def maps(self, src_vertices: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``cv2.remap`` maps (two float32 ``(h, w)`` arrays) for the given source vertices."""
+        S = src_vertices[self.triangles]  # (T, 3, 2)
+        M = np.einsum("tij,tik->tjk", self._dst_inv.transpose(0, 2, 1), S)  # (T, 3, 2): [x y 1] @ M
+        coef = np.ascontiguousarray(M.transpose(2, 1, 0).reshape(6, -1), dtype=np.float32)
+        ax, bx, cx, ay, by, cy = coef  # per triangle: x_src = ax x + bx y + cx, ...
+        lab, x, y = self.labels, self._x, self._y
+        # 1-D takes from tiny tables with intp labels: the fastest gather numpy has.
+        mapx = ax.take(lab)
+        mapx *= x
+        t = bx.take(lab)
+        t *= y
+        mapx += t
+        mapx += cx.take(lab)
+        mapy = ay.take(lab)
+        mapy *= x
+        t = by.take(lab)
+        t *= y
+        mapy += t
+        mapy += cy.take(lab)
+        h, w = self.shape
+        return mapx.reshape(h, w), mapy.reshape(h, w)
+
+    def warp(self, image: np.ndarray, src_points: np.ndarray) -> np.ndarray:
+        """Warp ``image`` (float32 ``(H, W, C)``) whose points are ``src_points`` onto this mesh."""
+        mapx, mapy = self.maps(self.source_vertices(src_points))
+        return remap(image, mapx, mapy)
+
+
+def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray) -> np.ndarray:
+    """Bilinear resampling of ``image`` at ``(mapx, mapy)``; outside, the edge is repeated."""
+    out = cv2.remap(np.ascontiguousarray(image, dtype=np.float32), mapx, mapy,
+                    interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    return out if out.ndim == image.ndim else out[:, :, None]
+
+
+def warp(image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
+         output_shape: tuple[int, int] | None = None, *, lines=(), densify_lines: int = 0) -> np.ndarray:
+    """Warp ``image`` so that its points ``src_points`` move to ``dst_points``.
+
+    Parameters
+    ----------
+    image : ndarray, shape (H, W, C) or (H, W), float32
+        The source image.
+    src_points, dst_points : ndarray, shape (n, 2)
+        Corresponding points, ``(x, y)`` pixels, origin top-left: in the source
+        image and in the output.
+    output_shape : (height, width), optional
+        Output size; default the source size.
+    lines, densify_lines :
+        With a template's ``lines`` and ``densify_lines > 0``, that many extra
+        correspondences are added per contour segment (see :func:`densify`).
+
+    Returns
+    -------
+    ndarray, shape (height, width, C), float32
+        Every pixel defined (no holes, no NaN), the map one-to-one.
+    """
+    if output_shape is None:
+        output_shape = image.shape[:2]
+    src = densify(src_points, lines, densify_lines)
+    dst = densify(dst_points, lines, densify_lines)
+    squeeze = image.ndim == 2
+    out = Mesh(dst, output_shape).warp(image if not squeeze else image[:, :, None], src)
+    return out[:, :, 0] if squeeze else out
+
+
+# --------------------------------------------------------------------------- helpers
+
+def _signed_area(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+
+
+def _orient_ccw(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
+    flip = _signed_area(v, tris) < 0
+    tris = tris.copy()
+    tris[flip] = tris[flip][:, [0, 2, 1]]
+    return tris
+
+
+def _neighbours(tris: np.ndarray, n: int) -> list[np.ndarray]:
+    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+    edges = np.concatenate([edges, edges[:, ::-1]])
+    edges = np.unique(edges, axis=0)
+    split = np.searchsorted(edges[:, 0], np.arange(n + 1))
+    return [edges[split[i]:split[i + 1], 1] for i in range(n)]
+
+
+def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int], tri: Delaunay) -> np.ndarray:
+    """Triangle index of every pixel centre, flattened ``(h*w,)`` int32."""
+    h, w = shape
+    labels = np.full((h, w), -1, dtype=np.int32)
+    shift = 4
+    pts = np.rint(vertices * (1 << shift)).astype(np.int32)
+    for t, (a, b, c) in enumerate(tris):
+        cv2.fillConvexPoly(labels, pts[[a, b, c]], int(t), lineType=cv2.LINE_8, shift=shift)
+    missing = labels < 0
+    if missing.any():  # rasterisation gaps along edges: ask the triangulation itself
+        ys, xs = np.nonzero(missing)
+        found = tri.find_simplex(np.c_[xs, ys].astype(np.float64))
+        labels[ys, xs] = np.where(found >= 0, found, 0)
+    return labels.ravel().astype(np.intp)
