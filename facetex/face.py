@@ -116,6 +116,33 @@ def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None 
     return Face(template, None, image_path, size)
 
 
+def scale_points(points: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
+    """Points ``(n, 2)`` (x, y pixels, centres at integers) after resizing an image ``from_size`` -> ``to_size`` (h, w)."""
+    if tuple(from_size) == tuple(to_size):
+        return np.asarray(points, dtype=np.float64)
+    s = np.array([to_size[1] / from_size[1], to_size[0] / from_size[0]])
+    return (np.asarray(points, dtype=np.float64) + 0.5) * s - 0.5
+
+
+def resized(face: Face, size: tuple[int, int]) -> Face:
+    """The face with its image resized to ``size`` (h, w) and its points scaled to match."""
+    import cv2
+
+    img = face.pixels()
+    if img.shape[:2] == tuple(size):
+        return face if face.image is not None else Face(face.template, img, face.path)
+    small = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+    pts = scale_points(face.points, img.shape[:2], size)
+    return Face(face.template.with_points(pts), small, face.path)
+
+
+def downscale(face: Face, longest: int) -> Face:
+    """The face resized so its longer side is at most ``longest`` pixels (points scaled)."""
+    h, w = face.size
+    k = min(1.0, longest / max(h, w))
+    return resized(face, (max(1, round(h * k)), max(1, round(w * k))))
+
+
 def check_compatible(faces, what: str = "faces") -> None:
     """Raise :class:`FacetexError` unless all faces have the same number of points."""
     if not faces:
@@ -126,3 +153,12 @@ def check_compatible(faces, what: str = "faces") -> None:
             raise FacetexError(
                 f"template has {f.template.n_points} points but {faces[0].name} has {n0}; "
                 "all faces must use the same template layout", f.path)
+
+
+def write_face(image_path: str | os.PathLike, face: Face) -> None:
+    """Write ``face`` as an image and its ``.tem`` beside it (same stem), both atomically."""
+    from .imageio import write_image
+    from .template import write_tem
+
+    write_image(image_path, face.pixels())
+    write_tem(tem_path_for(image_path), face.template)

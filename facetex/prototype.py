@@ -15,12 +15,11 @@ from __future__ import annotations
 from collections import Counter
 from typing import Sequence
 
-import cv2
 import numpy as np
 
 from . import align as _align
 from .errors import FacetexError
-from .face import Face, check_compatible
+from .face import Face, check_compatible, resized, scale_points
 from .parallel import imap
 from .progress import track
 from .warp import Mesh, densify
@@ -42,26 +41,6 @@ def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
             f"image is {s1[1]} x {s1[0]} but others are {s0[1]} x {s0[0]}; "
             "an average needs one size (pass --resize to scale every face to the most common size)", odd.path)
     return max(sizes, key=lambda s: (sizes[s], s[0] * s[1]))
-
-
-def _scaled(face: Face, size: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
-    """The face's pixels and points, scaled to ``size`` (h, w) if it differs."""
-    img = face.pixels()
-    pts = face.points
-    if img.shape[:2] != tuple(size):
-        sy, sx = size[0] / img.shape[0], size[1] / img.shape[1]
-        img = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
-        # Pixel centres at integers: x' = (x + 0.5) * s - 0.5
-        pts = (pts + 0.5) * np.array([sx, sy]) - 0.5
-    return img, pts
-
-
-def scaled_points(face: Face, size: tuple[int, int]) -> np.ndarray:
-    """The face's points ``(n, 2)`` (x, y pixels) as they are after scaling its image to ``size``."""
-    h, w = face.size
-    if (h, w) == tuple(size):
-        return face.points
-    return (face.points + 0.5) * np.array([size[1] / w, size[0] / h]) - 0.5
 
 
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
@@ -93,14 +72,14 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     faces = list(faces)
     check_compatible(faces)
     size = common_size(faces, resize)
-    shapes = np.stack([scaled_points(f, size) for f in faces])
+    shapes = np.stack([scale_points(f.points, f.size, size) for f in faces])
     mean = _align.mean_shape(shapes, align)
     lines = faces[0].template.lines
     mesh = Mesh(densify(mean, lines, densify_lines), size)
 
     def warp_member(face: Face) -> np.ndarray:
-        img, pts = _scaled(face, size)
-        return mesh.warp(img, densify(pts, lines, densify_lines))
+        face = resized(face, size)
+        return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
 
     total = np.zeros(size + (3,), dtype=np.float32)
     for warped in track(imap(warp_member, faces, workers), len(faces), "average", progress):

@@ -20,6 +20,7 @@ import numpy as np
 
 from . import align
 from .face import Face, check_compatible
+from .parallel import imap
 from .warp import Mesh, densify
 
 
@@ -64,10 +65,11 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     def into_new_shape(face: Face) -> np.ndarray:
         return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
 
-    out = into_new_shape(subject)
-    if colour != 0:
-        diff = into_new_shape(destination)
-        diff -= into_new_shape(source)
+    if colour == 0:
+        out = into_new_shape(subject)
+    else:  # decode and warp the three images in parallel
+        out, diff, c_p1 = imap(into_new_shape, [subject, destination, source])
+        diff -= c_p1
         diff *= np.float32(colour)
         out += diff
     return Face(subject.template.with_points(new), out, subject.path)

@@ -29,7 +29,6 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
-from scipy.spatial import Delaunay
 
 from . import align
 
@@ -87,16 +86,24 @@ class Mesh:
         self.n_points = len(dst_points)
         self.anchors = border_anchors(h, w)
         self.vertices = np.vstack([np.asarray(dst_points, dtype=np.float64), self.anchors])
-        tri = Delaunay(self.vertices, qhull_options="Qbb Qc Qz Q12")
-        self.triangles = _orient_ccw(self.vertices, tri.simplices.astype(np.int64))
-        self.labels = _rasterise(self.vertices, self.triangles, self.shape, tri)
+        self.triangles = _orient_ccw(self.vertices, delaunay(self.vertices))
+        self.labels = _rasterise(self.vertices, self.triangles, self.shape)
         # Inverse of each destination triangle's homogeneous vertex matrix,
         # so a source triangle gives its affine map by one product.
         D = np.concatenate([self.vertices[self.triangles], np.ones((len(self.triangles), 3, 1))], axis=2)
         self._dst_inv = np.linalg.pinv(D)  # (T, 3, 3); pinv copes with slivers
         self._neighbours = _neighbours(self.triangles, len(self.vertices))
-        ys, xs = np.mgrid[0:h, 0:w].astype(np.float32)
-        self._x, self._y = xs.ravel(), ys.ravel()
+        # Each row is a few dozen runs of one triangle; within a run the map is
+        # linear in x, so maps are built run by run (np.repeat), not pixel by pixel.
+        flat = self.labels.ravel()
+        new_run = np.ones(flat.size, dtype=bool)
+        new_run[1:] = flat[1:] != flat[:-1]
+        new_run[::w] = True
+        starts = np.flatnonzero(new_run)
+        self._run_tri = flat[starts]
+        self._run_len = np.diff(np.append(starts, flat.size))
+        self._run_y = (starts // w).astype(np.float32)
+        self._x = np.tile(np.arange(w, dtype=np.float32), h)
 
     # ---------------------------------------------------------------- source side
     def source_vertices(self, src_points: np.ndarray) -> np.ndarray:
@@ -147,21 +154,14 @@ class Mesh:
         S = src_vertices[self.triangles]  # (T, 3, 2)
         M = np.einsum("tij,tik->tjk", self._dst_inv.transpose(0, 2, 1), S)  # (T, 3, 2): [x y 1] @ M
         coef = np.ascontiguousarray(M.transpose(2, 1, 0).reshape(6, -1), dtype=np.float32)
-        ax, bx, cx, ay, by, cy = coef  # per triangle: x_src = ax x + bx y + cx, ...
-        lab, x, y = self.labels, self._x, self._y
-        # 1-D takes from tiny tables with intp labels: the fastest gather numpy has.
-        mapx = ax.take(lab)
-        mapx *= x
-        t = bx.take(lab)
-        t *= y
-        mapx += t
-        mapx += cx.take(lab)
-        mapy = ay.take(lab)
-        mapy *= x
-        t = by.take(lab)
-        t *= y
-        mapy += t
-        mapy += cy.take(lab)
+        ax, bx, cx, ay, by, cy = coef[:, self._run_tri]  # per run: x_src = ax x + (bx y + cx)
+        y, n = self._run_y, self._run_len
+        mapx = np.repeat(ax, n)
+        mapx *= self._x
+        mapx += np.repeat(bx * y + cx, n)
+        mapy = np.repeat(ay, n)
+        mapy *= self._x
+        mapy += np.repeat(by * y + cy, n)
         h, w = self.shape
         return mapx.reshape(h, w), mapy.reshape(h, w)
 
@@ -211,6 +211,34 @@ def warp(image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
 
 # --------------------------------------------------------------------------- helpers
 
+def delaunay(points: np.ndarray) -> np.ndarray:
+    """Delaunay triangles ``(T, 3)`` of vertex indices into ``points`` ``(n, 2)``.
+
+    OpenCV's incremental Subdiv2D (SciPy's qhull would cost 0.4 s to import).
+    A point that coincides with an earlier one is left out of the triangles.
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    lo = pts.min(axis=0) - 10.0
+    hi = pts.max(axis=0) + 10.0
+    sub = cv2.Subdiv2D((float(lo[0]), float(lo[1]), float(hi[0] - lo[0]), float(hi[1] - lo[1])))
+    # Subdiv2D numbers its own 4 outer vertices first; map its ids to ours.
+    ids = np.array([sub.insert((float(x), float(y))) for x, y in pts])
+    to_ours = np.full(ids.max() + 1, -1, dtype=np.int64)
+    to_ours[ids[::-1]] = np.arange(len(pts))[::-1]  # duplicates: the first index wins
+    tris = []
+    for e in sub.getLeadingEdgeList():
+        a = sub.edgeOrg(e)[0]
+        e2 = sub.getEdge(e, cv2.SUBDIV2D_NEXT_AROUND_LEFT)
+        b = sub.edgeOrg(e2)[0]
+        c = sub.edgeOrg(sub.getEdge(e2, cv2.SUBDIV2D_NEXT_AROUND_LEFT))[0]
+        tris.append((a, b, c))
+    tris = np.array(tris, dtype=np.int64)
+    inside = (tris >= 4).all(axis=1) & (tris < len(to_ours)).all(axis=1)
+    tris = to_ours[tris[inside]]
+    tris = tris[(tris >= 0).all(axis=1)]
+    tris = np.unique(np.sort(tris, axis=1), axis=0)
+    return tris[_signed_area(pts, tris) != 0]
+
 def _signed_area(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
     a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
     return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
@@ -231,8 +259,21 @@ def _neighbours(tris: np.ndarray, n: int) -> list[np.ndarray]:
     return [edges[split[i]:split[i + 1], 1] for i in range(n)]
 
 
-def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int], tri: Delaunay) -> np.ndarray:
-    """Triangle index of every pixel centre, flattened ``(h*w,)`` int32."""
+def _containing_triangle(v: np.ndarray, tris: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """For each query point ``(m, 2)``, the triangle whose smallest barycentric coordinate is largest."""
+    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
+    det = (b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0])
+    out = np.empty(len(q), dtype=np.int32)
+    for k in range(0, len(q), 256):
+        p = q[k:k + 256, None, :]
+        l1 = ((p[..., 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (p[..., 1] - a[:, 1]) * (c[:, 0] - a[:, 0])) / det
+        l2 = ((b[:, 0] - a[:, 0]) * (p[..., 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (p[..., 0] - a[:, 0])) / det
+        out[k:k + 256] = np.minimum(np.minimum(l1, l2), 1 - l1 - l2).argmax(axis=1)
+    return out
+
+
+def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """Triangle index of every pixel centre, ``(h, w)`` intp."""
     h, w = shape
     labels = np.full((h, w), -1, dtype=np.int32)
     shift = 4
@@ -240,8 +281,7 @@ def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int], t
     for t, (a, b, c) in enumerate(tris):
         cv2.fillConvexPoly(labels, pts[[a, b, c]], int(t), lineType=cv2.LINE_8, shift=shift)
     missing = labels < 0
-    if missing.any():  # rasterisation gaps along edges: ask the triangulation itself
+    if missing.any():  # rasterisation gaps along edges: the triangle nearest by barycentric test
         ys, xs = np.nonzero(missing)
-        found = tri.find_simplex(np.c_[xs, ys].astype(np.float64))
-        labels[ys, xs] = np.where(found >= 0, found, 0)
-    return labels.ravel().astype(np.intp)
+        labels[ys, xs] = _containing_triangle(vertices, tris, np.c_[xs, ys].astype(np.float64))
+    return labels.astype(np.intp)

@@ -1,0 +1,152 @@
+"""The command line, end to end: outputs, and one-line errors for user mistakes."""
+
+import cv2
+import numpy as np
+import pytest
+
+from conftest import grid_points, smooth_image
+from facetex.cli import main
+from facetex.imageio import read_image, write_image
+from facetex.template import Template, read_tem, write_tem
+
+
+def _write_face(folder, name, seed, size=(60, 80), jitter=2.0):
+    h, w = size
+    img = smooth_image(h, w, seed)
+    pts = grid_points(h, w) + np.random.default_rng(seed).normal(0, jitter, (25, 2))
+    write_image(folder / f"{name}.png", img)
+    write_tem(folder / f"{name}.tem", Template(pts))
+    return folder / f"{name}.png"
+
+
+@pytest.fixture
+def faces(tmp_path):
+    return [str(_write_face(tmp_path, f"f{i}", i)) for i in range(4)]
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def test_average_writes_image_and_template(faces, tmp_path, capsys):
+    code, out, err = run(capsys, "average", *faces, "-o", tmp_path / "out" / "proto.png")
+    assert code == 0, err
+    img = read_image(tmp_path / "out" / "proto.png")
+    tem = read_tem(tmp_path / "out" / "proto.tem")
+    assert img.shape == (60, 80, 3) and tem.n_points == 25
+    members = [read_tem(f.replace(".png", ".tem")).points for f in faces]
+    assert np.abs(tem.points - np.mean(members, axis=0)).max() < 2.0  # near the plain mean
+    assert "averaged 4 faces" in out
+
+
+def test_transform_writes_image_and_template(faces, tmp_path, capsys):
+    code, _, err = run(capsys, "transform", faces[0], "-o", tmp_path / "t.png",
+                       "--from", faces[1], "--to", faces[2], "--shape", "0.5", "--colour", "0")
+    assert code == 0, err
+    assert read_tem(tmp_path / "t.tem").n_points == 25
+    assert read_image(tmp_path / "t.png").shape == (60, 80, 3)
+
+
+def _one_line_error(code, err, *fragments):
+    assert code == 1
+    lines = err.strip().splitlines()
+    assert "Traceback" not in err
+    assert lines[-1].startswith("facetex: error: ")
+    for f in fragments:
+        assert f in err, err
+
+
+def test_missing_image(faces, tmp_path, capsys):
+    code, _, err = run(capsys, "average", faces[0], tmp_path / "nope.png", "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "nope.png", "not found")
+
+
+def test_missing_template(faces, tmp_path, capsys):
+    (tmp_path / "f1.tem").unlink()
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f1.png", "no template beside the image")
+
+
+def test_malformed_template(faces, tmp_path, capsys):
+    (tmp_path / "f2.tem").write_text("25\n1 2\n3 4\n")
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f2.tem", "malformed .tem")
+
+
+def test_nan_coordinates(faces, tmp_path, capsys):
+    text = (tmp_path / "f2.tem").read_text().splitlines()
+    text[3] = "nan\t4.0"
+    (tmp_path / "f2.tem").write_text("\n".join(text) + "\n")
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f2.tem", "NaN")
+
+
+def test_point_count_mismatch(faces, tmp_path, capsys):
+    write_tem(tmp_path / "f3.tem", Template(grid_points(60, 80, n=4)))
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f3.png", "16 points", "same template layout")
+
+
+def test_points_far_outside(faces, tmp_path, capsys):
+    pts = grid_points(60, 80)
+    pts[5] = (900, 10)
+    write_tem(tmp_path / "f1.tem", Template(pts))
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f1.tem", "far outside")
+
+
+def test_mixed_sizes(faces, tmp_path, capsys):
+    big = _write_face(tmp_path, "big", 9, size=(120, 160))
+    code, _, err = run(capsys, "average", *faces, big, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "big.png", "--resize")
+    code, _, err = run(capsys, "average", *faces, big, "-o", tmp_path / "o.png", "--resize")
+    assert code == 0 and read_image(tmp_path / "o.png").shape == (60, 80, 3)
+
+
+def test_unreadable_image(faces, tmp_path, capsys):
+    (tmp_path / "f0.png").write_bytes(b"\x89PNG garbage")
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png")
+    _one_line_error(code, err, "f0.png")
+
+
+def test_refuses_to_overwrite_an_input(faces, tmp_path, capsys):
+    before = (tmp_path / "f0.png").read_bytes()
+    code, _, err = run(capsys, "average", *faces, "-o", faces[0])
+    _one_line_error(code, err, "overwrite an input")
+    assert (tmp_path / "f0.png").read_bytes() == before
+
+
+def test_skip_bad_averages_the_rest(faces, tmp_path, capsys):
+    (tmp_path / "f2.tem").write_text("garbage\n")
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png", "--skip-bad")
+    assert code == 0 and "skipped" in err and "f2.tem" in err
+    assert "averaged 3 faces" in capsys.readouterr().out or (tmp_path / "o.png").exists()
+
+
+def test_bad_option_is_a_usage_error(capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["average", "x.png"])  # no -o
+    assert e.value.code == 2
+
+
+def test_help_has_examples(capsys):
+    for cmd in ("average", "transform", "demo"):
+        with pytest.raises(SystemExit):
+            main([cmd, "--help"])
+        assert "examples:" in capsys.readouterr().out
+
+
+def test_demo_runs_without_data(tmp_path, capsys):
+    code, out, err = run(capsys, "demo", "-o", tmp_path / "demo")
+    assert code == 0, err
+    fig = read_image(tmp_path / "demo" / "demo_figure.png")
+    assert fig.shape[1] > 3 * fig.shape[0]  # a row of panels
+    from facetex.demo import shipped_prototype
+    young, old = shipped_prototype("young"), shipped_prototype("old")
+    aged = read_image(tmp_path / "demo" / "aged_colour_only.png")
+    # colour-only ageing: the young face takes the old prototype's mean skin colour
+    face = (slice(200, 400), slice(220, 380))
+    mean = lambda im: im[face].reshape(-1, 3).mean(axis=0)
+    assert np.abs(mean(aged) - mean(old.image)).max() < 0.25 * np.abs(mean(young.image) - mean(old.image)).max()

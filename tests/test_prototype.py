@@ -1,0 +1,97 @@
+import numpy as np
+import pytest
+
+from conftest import grid_points, smooth_image
+from facetex import align
+from facetex.face import Face, read_face
+from facetex.prototype import average
+from facetex.template import Template, interocular_distance
+from facetex.errors import FacetexError
+
+
+def _face(img, pts):
+    return Face(Template(pts), img)
+
+
+def test_average_of_copies_is_the_face():
+    img = smooth_image(80, 100, seed=2)
+    pts = grid_points(80, 100) + np.random.default_rng(0).normal(0, 1.5, (25, 2))
+    proto = average([_face(img, pts)] * 5, workers=2)
+    assert np.abs(proto.image - img).max() < 1e-4
+    assert np.abs(proto.template.points - pts).max() < 1e-6
+
+
+def test_average_of_shifted_copies_lands_at_the_mean_position():
+    img = smooth_image(80, 100, seed=4)
+    pts = grid_points(80, 100)
+    faces = []
+    for dx in (-4, 0, 4):  # the same face moved by whole pixels (edges repeated)
+        M = np.float32([[1, 0, dx], [0, 1, 0]])
+        import cv2
+        moved = cv2.warpAffine(img, M, (100, 80), borderMode=cv2.BORDER_REPLICATE)
+        faces.append(_face(moved, pts + [dx, 0]))
+    proto = average(faces)
+    assert np.abs(proto.template.points - pts).max() < 1e-6
+    assert np.abs(proto.image - img)[10:-10, 10:-10].max() < 1e-4
+
+
+def test_average_colours_are_the_mean():
+    pts = grid_points(30, 30)
+    a = np.full((30, 30, 3), 0.2, np.float32)
+    b = np.full((30, 30, 3), 0.6, np.float32)
+    proto = average([_face(a, pts), _face(b, pts), _face(b, pts)])
+    assert np.allclose(proto.image, (0.2 + 1.2) / 3, atol=1e-6)
+
+
+def test_mixed_sizes_are_refused_unless_resize():
+    f1 = _face(smooth_image(40, 40), grid_points(40, 40))
+    f2 = _face(smooth_image(80, 80), grid_points(80, 80))
+    with pytest.raises(FacetexError, match="an average needs one size"):
+        average([f1, f2])
+    proto = average([f1, f2, f2], resize=True)
+    assert proto.image.shape == (80, 80, 3)
+
+
+def test_point_count_mismatch_is_refused():
+    f1 = _face(smooth_image(40, 40), grid_points(40, 40, n=5))
+    f2 = _face(smooth_image(40, 40), grid_points(40, 40, n=4))
+    with pytest.raises(FacetexError, match="16 points but face has 25"):
+        average([f1, f2])
+
+
+def _independent_gpa(shapes: np.ndarray, iters: int = 50) -> np.ndarray:
+    """Textbook GPA with complex numbers: align all to the first, iterate on the mean."""
+    z = shapes[..., 0] + 1j * shapes[..., 1]
+    z = z - z.mean(axis=1, keepdims=True)
+    z = z / np.linalg.norm(z, axis=1, keepdims=True)
+    ref = z[0]
+    for _ in range(iters):
+        # optimal c for each: c = <ref, z> / <z, z>
+        c = (np.conj(z) * ref).sum(axis=1) / (np.abs(z) ** 2).sum(axis=1)
+        aligned = z * c[:, None]
+        new = aligned.mean(axis=0)
+        new = new / np.linalg.norm(new)
+        if np.abs(new - ref).max() < 1e-12:
+            break
+        ref = new
+    return np.c_[ref.real, ref.imag]
+
+
+def test_young_prototype_shape_matches_independent_gpa_and_ignores_order(young_paths):
+    assert len(young_paths) == 23
+    faces = [read_face(p) for p in young_paths]
+    proto = average(faces)
+    rev = average(faces[::-1])
+    shapes = np.stack([f.points for f in faces])
+    ref = _independent_gpa(shapes)
+    ours = proto.template.points
+    ipd = interocular_distance(ours)
+    assert np.abs(align.fit_onto(ref, ours) - ours).max() < 0.01 * ipd
+    assert np.abs(rev.template.points - ours).max() <= 0.5
+    # framing: members' mean centroid and size
+    assert np.allclose(ours.mean(axis=0), shapes.mean(axis=1).mean(axis=0), atol=1e-6)
+    assert np.isclose(align.centroid_size(ours), np.mean([align.centroid_size(s) for s in shapes]))
+    # the image does not depend on the order either (float summation order only)
+    assert np.abs(rev.image - proto.image).max() < 1e-4
+    # and the mean has real structure: far from any single member
+    assert np.abs(proto.image - faces[0].pixels()).mean() > 0.02
