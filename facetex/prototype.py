@@ -1,10 +1,13 @@
-"""Prototypes: the average of a set of delineated faces (paper section 2, eq. 1-3).
+"""Prototypes: the average of a set of delineated faces (paper sections 2 and 5).
 
 1. The prototype shape is the mean of the members' point sets after alignment
    (:func:`facetex.align.mean_shape`), framed at the members' mean position,
    size and orientation, so it does not depend on the order of the inputs.
 2. Every member is warped into that shape (one triangulation, reused) and the
    colours are averaged per pixel in float32 (eq. 3).
+3. Optionally (``texture=True``), the members' smoothed wavelet magnitudes are
+   averaged in the same frame (eq. 7) and the blend's subbands rescaled to
+   them (eq. 8), restoring the texture that blending washes out.
 
 Streaming: members are read, warped and added to running sums one at a time
 (a few in parallel), so memory does not grow with the number of faces.
@@ -22,7 +25,9 @@ from .errors import FacetexError
 from .face import Face, check_compatible, resized, scale_points
 from .parallel import imap
 from .progress import track
+from .texture import PASSES, SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
 from .warp import Mesh, densify
+from .wavelet import default_levels
 
 
 def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
@@ -44,8 +49,10 @@ def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
 
 
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
-            densify_lines: int = 0, workers: int | None = None, progress: bool = False) -> Face:
-    """The shape-and-colour prototype of ``faces`` (eq. 1-3).
+            texture: bool = False, texture_mask: str | None = "face", channels: str = "luminance",
+            passes: int = PASSES, densify_lines: int = 0, workers: int | None = None,
+            progress: bool = False) -> Face:
+    """The prototype of ``faces``: shape and colour (eq. 1-3), optionally texture (eq. 6-8).
 
     Parameters
     ----------
@@ -56,6 +63,16 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         How shapes are aligned before averaging (see :func:`facetex.align.mean_shape`).
     resize : bool
         Scale members of a different size to the most common size.
+    texture : bool
+        Texture-enhance the prototype (eq. 6-8): every subband rescaled so its
+        smoothed magnitude equals the mean of the members' (each member warped
+        into the prototype shape). See :mod:`facetex.texture` for the choices.
+    texture_mask : {"face", None}
+        Confine the texture rescaling to the face (default) or not.
+    channels : {"luminance", "rgb"}
+        Which signal carries the texture (default luminance).
+    passes : int
+        Rescaling rounds (default 3).
     densify_lines : int
         Extra correspondences per template-line segment for the warp.
     workers : int, optional
@@ -77,12 +94,23 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     lines = faces[0].template.lines
     mesh = Mesh(densify(mean, lines, densify_lines), size)
 
-    def warp_member(face: Face) -> np.ndarray:
+    levels = default_levels(size)
+
+    def warp_member(face: Face):
         face = resized(face, size)
-        return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
+        warped = mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
+        sigmas = smoothed_magnitudes(texture_signal(warped, channels), levels) if texture else None
+        return warped, sigmas
 
     total = np.zeros(size + (3,), dtype=np.float32)
-    for warped in track(imap(warp_member, faces, workers), len(faces), "average", progress):
+    member_sigma = SigmaSum()
+    for warped, sigmas in track(imap(warp_member, faces, workers), len(faces), "average", progress):
         total += warped
+        if texture:
+            member_sigma.add(sigmas)
     total *= np.float32(1.0 / len(faces))
-    return Face(faces[0].template.with_points(mean), total)
+    template = faces[0].template.with_points(mean)
+    if texture:
+        mask = face_mask(template, size) if texture_mask == "face" else None
+        total = match_texture(total, member_sigma.mean(), mask=mask, channels=channels, passes=passes)
+    return Face(template, total)

@@ -1,0 +1,220 @@
+"""Texture: smoothed wavelet magnitudes and the subband rescaling of eq. 6-9.
+
+Blending faces whose wrinkles and stubble do not line up shrinks the
+amplitude of those edges. The paper restores it per subband ``w`` (every
+level, both orientations) through the *smoothed magnitude*
+``sigma_w = h_x * h_y * |w|`` (eq. 6, :func:`facetex.wavelet.smoothed_magnitude`):
+
+- prototype (eq. 7-8): ``v = w_bar * mean_i(sigma_i) / sigma_w_bar``;
+- transform (eq. 9): ``w'' = w' * sigma_p2 / sigma'``.
+
+Decisions (documented choices where the paper is silent):
+
+- **Channel.** Texture is analysed and rescaled in *luminance*
+  ``Y = 0.299 R + 0.587 G + 0.114 B``; the change in ``Y`` is added to all
+  three channels, so chroma is untouched. Wrinkles and stubble are luminance
+  structure; rescaling R, G, B separately (``channels="rgb"``, also offered)
+  costs three times as much and can tint edges.
+- **Levels.** :func:`facetex.wavelet.default_levels`: every level at least
+  64 px on its short side (5 levels at 1350 px, 4 at 600 px). The low-pass
+  residual is never changed.
+- **Guard.** ``gain = (target + EPS) / (sigma + EPS)`` with ``EPS = 1e-4``
+  (images in [0, 1]; an 8-bit step is 0.0039), clipped to
+  ``[1 / MAX_GAIN, MAX_GAIN]``. Where both magnitudes vanish the gain is 1
+  (constant images stay constant, no NaN); where only ``sigma`` does, rounding
+  noise is not amplified without bound; and the fixed point is exactly
+  ``sigma = target`` (``target / (sigma + EPS)`` would stop about 8 % short of
+  the London set's typical fine-scale magnitude, about 0.0012).
+- **Passes.** The pyramid is redundant, so one rescaling, collapsed and
+  re-analysed, lands short of the target. :func:`match_texture` repeats
+  analyse -> rescale -> collapse ``PASSES`` times (3: on the prototype of the
+  23 youngest London faces, the mean smoothed magnitude inside the face at
+  the three finest levels is 74-92 % of the members' after one pass, 91-99 %
+  after two and 94-102 % after three).
+- **Mask.** By default the rescaling is confined to the face
+  (:func:`face_mask`: the hull of the template without the hair and neck
+  points, feathered). Hair is not delineated, so around the face the members'
+  strands fall in different places and rescaling turns their blur into
+  stringy ghosts; inside the face, where points constrain the alignment,
+  the texture is what the method is for. ``mask=None`` processes everything.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import cv2
+import numpy as np
+
+from . import wavelet
+from .template import Template
+
+EPS = 1e-4
+MAX_GAIN = 8.0
+PASSES = 3
+LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
+
+#: Points left out of the face mask of the 189/179-point London layout: the
+#: outer hair contour (145-157) and the neck (183, 184).
+NOT_FACE_189 = tuple(range(145, 158)) + (183, 184)
+
+Sigmas = list  # list of (sigma_x, sigma_y) per level, finest first
+
+
+def luminance(image: np.ndarray) -> np.ndarray:
+    """``Y = 0.299 R + 0.587 G + 0.114 B`` of float RGB ``(h, w, 3)`` -> ``(h, w)`` float32."""
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim == 2:
+        return img
+    y = cv2.transform(img, LUMA[None, :])  # one output channel: OpenCV drops the axis
+    return y if y.ndim == 2 else y[:, :, 0]
+
+
+def texture_signal(image: np.ndarray, channels: str = "luminance") -> np.ndarray:
+    """The array whose texture is analysed: luminance ``(h, w)`` or the RGB image itself."""
+    if channels == "luminance":
+        return luminance(image)
+    if channels == "rgb":
+        return np.asarray(image, dtype=np.float32)
+    raise ValueError(f"unknown texture channels {channels!r} (use luminance or rgb)")
+
+
+def _with_signal(image: np.ndarray, before: np.ndarray, after: np.ndarray, channels: str) -> np.ndarray:
+    """Put a processed texture signal back into the RGB image."""
+    if channels == "rgb":
+        return after
+    return image + (after - before)[:, :, None]
+
+
+def smoothed_magnitudes(signal: np.ndarray, levels: int | None = None) -> Sigmas:
+    """Eq. 6 for every subband of the pyramid of ``signal``: ``[(sigma_x, sigma_y), ...]``."""
+    return wavelet.smoothed_magnitudes(wavelet.build(signal, levels))
+
+
+def face_mask(template: Template, shape: tuple[int, int], feather: float | None = None,
+              exclude: Sequence[int] | None = None) -> np.ndarray:
+    """A feathered mask of the face, float32 ``(h, w)`` in [0, 1].
+
+    The filled convex hull of the template's points (``(x, y)`` pixels),
+    leaving out ``exclude`` (default: the hair and neck points of the London
+    layouts when the template has 189 or 179 points), blurred with a Gaussian
+    of ``feather`` pixels (default: a tenth of the inter-pupil distance).
+    """
+    pts = template.points
+    if exclude is None:
+        exclude = NOT_FACE_189 if template.n_points in (179, 189) else ()
+    keep = np.setdiff1d(np.arange(len(pts)), [e for e in exclude if e < len(pts)])
+    hull = cv2.convexHull(np.rint(pts[keep] * 16).astype(np.int32))
+    mask = np.zeros(shape, np.float32)
+    cv2.fillConvexPoly(mask, hull, 1.0, lineType=cv2.LINE_AA, shift=4)
+    if feather is None:
+        feather = 0.1 * float(np.hypot(*(pts[1] - pts[0]))) if len(pts) > 1 else 0.02 * max(shape)
+    if feather > 0:
+        mask = cv2.GaussianBlur(mask, (0, 0), feather)
+    return mask
+
+
+def _level_masks(mask: np.ndarray | None, pyramid: wavelet.Pyramid) -> list:
+    if mask is None:
+        return [None] * pyramid.levels
+    out = []
+    for gx, _ in pyramid.bands:
+        h, w = gx.shape[-2:]
+        out.append(cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA) if (h, w) != mask.shape else mask)
+    return out
+
+
+def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """The guarded rescaling factor ``target / sigma`` (see the module notes), masked."""
+    g = np.clip((target + EPS) / (sigma + EPS), 1.0 / MAX_GAIN, MAX_GAIN).astype(sigma.dtype, copy=False)
+    if mask is not None:
+        g = 1.0 + mask * (g - 1.0)
+    return g
+
+
+def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None = None,
+                  channels: str = "luminance", passes: int = PASSES) -> np.ndarray:
+    """Rescale the subbands of ``image`` until their smoothed magnitudes reach ``target``.
+
+    Parameters
+    ----------
+    image : ndarray, shape (h, w, 3), float32 RGB
+        The image to change (a blended prototype, a transformed face).
+    target : list of (sigma_x, sigma_y)
+        The smoothed magnitudes to reach, per level, as
+        :func:`smoothed_magnitudes` returns them (its level count is used).
+    mask : ndarray, shape (h, w), optional
+        Where to apply the change (1 = fully, 0 = not); see :func:`face_mask`.
+    channels : {"luminance", "rgb"}
+    passes : int
+        Analyse -> rescale -> collapse rounds.
+
+    Returns
+    -------
+    ndarray, shape (h, w, 3), float32
+    """
+    signal = texture_signal(image, channels)
+    start = signal
+    levels = len(target)
+    for _ in range(passes):
+        pyr = wavelet.build(signal, levels)
+        masks = _level_masks(mask, pyr)
+        for (gx, gy), (tx, ty), m in zip(pyr.bands, target, masks):
+            for band, t in ((gx, tx), (gy, ty)):
+                sig = wavelet.smoothed_magnitude(band)
+                band *= gain(sig, t, m if band.ndim == 2 else (None if m is None else m[None]))
+        signal = wavelet.collapse(pyr)
+    return _with_signal(np.asarray(image, np.float32), start, signal, channels)
+
+
+def scaled_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount: float) -> Sigmas:
+    """``current * (numerator / denominator) ** amount`` per subband (guarded ratios).
+
+    The texture transforms are this with ``amount`` = the texture amount:
+    absolute (eq. 9) ``numerator = sigma_p2``, ``denominator = current``;
+    relative ``numerator = sigma_p2``, ``denominator = sigma_p1``.
+    """
+    out = []
+    for cur, num, den in zip(current, numerator, denominator):
+        pair = []
+        for c, n, d in zip(cur, num, den):
+            ratio = np.clip((n + EPS) / (d + EPS), 1.0 / MAX_GAIN, MAX_GAIN)
+            pair.append((c * ratio ** np.float32(amount)).astype(c.dtype))
+        out.append(tuple(pair))
+    return out
+
+
+def mean_in_mask(sigmas: Sigmas, mask: np.ndarray | None) -> np.ndarray:
+    """Mean smoothed magnitude per level and orientation, weighted by ``mask``: ``(levels, 2)``."""
+    out = np.zeros((len(sigmas), 2))
+    for k, pair in enumerate(sigmas):
+        for o, s in enumerate(pair):
+            s2 = s if s.ndim == 2 else s.mean(axis=0)
+            if mask is None:
+                out[k, o] = float(s2.mean())
+            else:
+                h, w = s2.shape
+                m = cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA) if (h, w) != mask.shape else mask
+                out[k, o] = float((s2 * m).sum() / max(m.sum(), 1e-12))
+    return out
+
+
+class SigmaSum:
+    """A running sum of smoothed magnitudes (eq. 7), memory independent of the count."""
+
+    def __init__(self):
+        self.total: Sigmas | None = None
+        self.count = 0
+
+    def add(self, sigmas: Sigmas) -> None:
+        if self.total is None:
+            self.total = [(sx.copy(), sy.copy()) for sx, sy in sigmas]
+        else:
+            for (tx, ty), (sx, sy) in zip(self.total, sigmas):
+                tx += sx
+                ty += sy
+        self.count += 1
+
+    def mean(self) -> Sigmas:
+        k = np.float32(1.0 / max(self.count, 1))
+        return [(tx * k, ty * k) for tx, ty in self.total]
