@@ -8,6 +8,7 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -19,6 +20,7 @@ EXAMPLES = {
   facetex average faces/*.jpg -o young.png
   facetex average faces/*.jpg -o young.png --align two-point
   facetex average --texture faces/*.jpg -o young_textured.png
+  facetex average --texture --texture-mask none faces/*.jpg -o young_textured_everywhere.png
 
 Each FACE is an image with its template beside it (same stem, .tem).
 Writes OUT.png and OUT.tem.""",
@@ -26,9 +28,19 @@ Writes OUT.png and OUT.tem.""",
   facetex transform me.jpg -o me_older.png --from young.png --to old.png
   facetex transform me.jpg -o me_older_shape.png --from young.png --to old.png --colour 0
   facetex transform me.jpg -o me_caricature.png --from young.png --to old.png --shape 2 --colour 2
+  facetex transform me.jpg -o me_no_texture.png --from young.png --to old.png --texture 0
+  facetex transform me.jpg -o me_eq9.png --from young_tex.png --to old_tex.png --texture-mode absolute
 
 Amounts: 0 = none, 1 = the full prototype difference, 2 = caricature, -1 = reverse.
+Texture works best with textured prototypes (facetex average --texture).
 Writes OUT.png and OUT.tem.""",
+    "texture-plot": """examples:
+  facetex texture-plot young_textured.png faces/*.jpg -o young_texture.png
+
+Warps every member into the prototype's shape and compares the mean smoothed
+magnitude (eq. 6) inside the face, per level and orientation. A plain
+prototype sits well below its members at the fine levels; a textured one
+should match them. The numbers go to PLOT.csv beside the chart.""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -84,8 +96,9 @@ def cmd_average(args) -> int:
     faces = _faces_from_args(args.faces, args.skip_bad)
     out_img, out_tem = _output_paths(args.output, [Path(f) for f in args.faces])
     t0 = time.perf_counter()
-    proto = average(faces, align=args.align, resize=args.resize, densify_lines=args.densify,
-                    workers=args.workers, progress=True)
+    proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
+                    texture_mask=_mask(args.texture_mask), channels=args.channels,
+                    densify_lines=args.densify, workers=args.workers, progress=True)
     _save(proto, out_img, out_tem)
     _report(args, f"averaged {len(faces)} faces into {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -98,9 +111,36 @@ def cmd_transform(args) -> int:
     subject, src, dst = (read_face(p) for p in (args.subject, args.source, args.destination))
     out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
     t0 = time.perf_counter()
-    result = transform(subject, src, dst, shape=args.shape, colour=args.colour, densify_lines=args.densify)
+    for name in ("shape", "colour", "texture"):
+        if not math.isfinite(getattr(args, name)):
+            raise FacetexError(f"--{name} must be a finite number")
+    result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
+                       texture_mode=args.texture_mode, texture_mask=_mask(args.texture_mask),
+                       channels=args.channels, densify_lines=args.densify)
     _save(result, out_img, out_tem)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
+    return 0
+
+
+def cmd_texture_plot(args) -> int:
+    from .face import read_face
+    from .figures import texture_plot
+    from .imageio import atomic_write_bytes, write_image
+    from .texture import texture_profile
+
+    proto = read_face(args.prototype, load=True)
+    members = _faces_from_args(args.faces, args.skip_bad)
+    out = Path(args.output)
+    _output_paths(args.output, [Path(args.prototype)] + [Path(f) for f in args.faces])
+    members_mean, proto_mean = texture_profile(proto, members, channels=args.channels)
+    write_image(out, texture_plot(members_mean, proto_mean))
+    rows = ["level,orientation,members_mean,prototype,ratio"]
+    for k in range(len(proto_mean)):
+        for o, name in enumerate("xy"):
+            m, p = members_mean[k, o], proto_mean[k, o]
+            rows.append(f"{k + 1},{name},{m:.6g},{p:.6g},{p / max(m, 1e-12):.4f}")
+    atomic_write_bytes(out.with_suffix(".csv"), ("\n".join(rows) + "\n").encode())
+    _report(args, f"wrote {out} and {out.with_suffix('.csv').name}")
     return 0
 
 
@@ -112,6 +152,18 @@ def cmd_demo(args) -> int:
     for line in run_demo(out):
         _report(args, line)
     return 0
+
+
+def _mask(value: str):
+    return None if value == "none" else value
+
+
+def _add_texture_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--texture-mask", choices=["face", "none"], default="face",
+                   help="confine texture processing to the face (default; misaligned hair around the face "
+                        "otherwise turns into stringy ghosts) or process the whole image")
+    p.add_argument("--channels", choices=["luminance", "rgb"], default="luminance",
+                   help="signal that carries texture (default luminance: chroma untouched)")
 
 
 def _report(args, line: str) -> None:
@@ -146,6 +198,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="shape alignment before averaging (default: procrustes; two-point = pupils, points 0 and 1)")
     p.add_argument("--resize", action="store_true",
                    help="scale faces of another size to the most common size (default: refuse mixed sizes)")
+    p.add_argument("--texture", action="store_true",
+                   help="texture-enhanced prototype (eq. 6-8): restore the members' wrinkles and stubble")
+    _add_texture_options(p)
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces (reported) instead of stopping")
     p.add_argument("--densify", type=int, default=0, metavar="K",
                    help="extra warp correspondences per template-line segment (default 0)")
@@ -159,9 +214,23 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", dest="destination", required=True, metavar="DST", help="destination prototype image (.tem beside it)")
     p.add_argument("--shape", type=float, default=1.0, metavar="A", help="shape amount (default 1)")
     p.add_argument("--colour", "--color", type=float, default=1.0, metavar="B", help="colour amount (default 1)")
+    p.add_argument("--texture", type=float, default=1.0, metavar="C",
+                   help="texture amount (default 1, since both prototypes are given; 0 = shape and colour only)")
+    p.add_argument("--texture-mode", choices=["relative", "absolute"], default="relative",
+                   help="relative (default): the subject keeps its own texture and receives the prototypes' "
+                        "texture difference; absolute (eq. 9): the subject takes on the destination's texture")
+    _add_texture_options(p)
     p.add_argument("--densify", type=int, default=0, metavar="K",
                    help="extra warp correspondences per template-line segment (default 0)")
     p.set_defaults(func=cmd_transform)
+
+    p = add("texture-plot", "plot a prototype's texture against its members' (per level and orientation)")
+    p.add_argument("prototype", metavar="PROTOTYPE", help="prototype image (.tem beside it)")
+    p.add_argument("faces", nargs="+", metavar="FACE", help="the member faces (each with its .tem)")
+    p.add_argument("-o", "--output", required=True, metavar="PLOT.png", help="the chart; PLOT.csv gets the numbers")
+    p.add_argument("--channels", choices=["luminance", "rgb"], default="luminance")
+    p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
+    p.set_defaults(func=cmd_texture_plot)
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")

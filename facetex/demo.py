@@ -2,7 +2,7 @@
 
 The prototypes in ``training_templates/demo/`` were built by facetex from the
 Face Research Lab London Set (young: the 23 faces aged <= 22; old: the 17 aged
->= 35; see training_templates/NOTICE).
+>= 35), plain and texture-enhanced; see training_templates/NOTICE.
 """
 
 from __future__ import annotations
@@ -10,41 +10,46 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Iterator
 
+import numpy as np
+
 import training_templates
 
-from .face import read_face
+from .face import read_face, write_face
 from .figures import draw_template, sheet
 from .imageio import write_image
-from .template import write_tem
 from .transform import transform
 
 
 def shipped_prototype(name: str):
-    """A shipped demo prototype as a :class:`~facetex.face.Face` (``"young"``, ``"old"``...)."""
+    """A shipped demo prototype as a :class:`~facetex.face.Face` (``"young"``, ``"old_textured"``...)."""
     return read_face(training_templates.path(f"demo/{name}.png"), load=True)
+
+
+def stack_rows(rows: list[np.ndarray]) -> np.ndarray:
+    """Figure rows one above the other, padded with white to a common width."""
+    width = max(r.shape[1] for r in rows)
+    padded = [np.pad(r, ((0, 8), (0, width - r.shape[1]), (0, 0)), constant_values=1.0) for r in rows]
+    return np.vstack(padded)
 
 
 def run_demo(out: Path) -> Iterator[str]:
     """Write the demo's images and figure into ``out``; yield a line per file."""
     young, old = shipped_prototype("young"), shipped_prototype("old")
-    subject = young
-    steps = {
-        "shape only": dict(shape=1.0, colour=0.0),
-        "colour only": dict(shape=0.0, colour=1.0),
-        "shape + colour": dict(shape=1.0, colour=1.0),
+    young_t, old_t = shipped_prototype("young_textured"), shipped_prototype("old_textured")
+    subject = young_t
+    results = {
+        "shape + colour": transform(subject, young_t, old_t, texture=0),
+        "shape + colour + texture": transform(subject, young_t, old_t, texture=1),
     }
-    results = {}
-    for label, amounts in steps.items():
-        res = transform(subject, young, old, **amounts)
+    for label, res in results.items():
         stem = "aged_" + label.replace(" + ", "_").replace(" ", "_")
-        write_image(out / f"{stem}.png", res.image)
-        write_tem(out / f"{stem}.tem", res.template)
-        results[label] = res
-        yield f"wrote {out / stem}.png"
-    fig = sheet([draw_template(young.image, young.template), young.image, old.image]
-                + [r.image for r in results.values()],
-                ["young prototype (template)", "young prototype", "old prototype"]
-                + [f"young, aged: {k}" for k in results], height=360,
-                title="facetex demo: transforming by the young -> old prototype difference")
-    write_image(out / "demo_figure.png", fig)
+        write_face(out / f"{stem}.png", res)
+        yield f"wrote {out / stem}.png (+ .tem)"
+    prototypes = sheet([young.image, young_t.image, old.image, old_t.image],
+                       ["young prototype", "young, textured", "old prototype", "old, textured"], height=360,
+                       title="prototypes of the London set: plain blend vs texture-enhanced (eq. 6-8)")
+    transforms = sheet([draw_template(subject.image, subject.template)] + [r.image for r in results.values()],
+                       ["subject (template)"] + [f"aged: {k}" for k in results], height=360,
+                       title="transform by the young -> old prototype difference, without and with texture")
+    write_image(out / "demo_figure.png", stack_rows([prototypes, transforms]))
     yield f"wrote {out / 'demo_figure.png'} (before/after figure)"

@@ -62,3 +62,53 @@ def _text_band(text: str, width: int, height: int, baseline: int, scale: float =
     x = max(4, (band.shape[1] - tw) // 2)
     cv2.putText(band, text, (x, baseline), font, scale, (25, 25, 25), 2, cv2.LINE_AA)
     return band.astype(np.float32) / 255.0
+
+
+def bar_chart(groups: Sequence[str], series: dict[str, Sequence[float]], *, title: str = "",
+              ylabel: str = "", size: tuple[int, int] = (560, 900)) -> np.ndarray:
+    """A grouped bar chart as a float32 RGB image: one group per label, one bar per series."""
+    h, w = size
+    img = np.full((h, w, 3), 255, np.uint8)
+    colours = [(70, 110, 200), (220, 120, 50), (90, 170, 90), (150, 80, 160)]
+    left, right, top, bottom = 80, 20, 50, 90
+    values = np.array([list(v) for v in series.values()], dtype=float)
+    vmax = max(float(values.max()), 1e-12) * 1.1
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    cv2.putText(img, title, (left, 32), font, 0.65, (20, 20, 20), 2, cv2.LINE_AA)
+    y0, y1 = h - bottom, top
+    cv2.line(img, (left, y0), (w - right, y0), (0, 0, 0), 1)
+    cv2.line(img, (left, y0), (left, y1), (0, 0, 0), 1)
+    for k in range(5):  # y ticks
+        v = vmax * k / 4
+        y = int(y0 - (y0 - y1) * k / 4)
+        cv2.line(img, (left - 4, y), (left, y), (0, 0, 0), 1)
+        cv2.putText(img, f"{v:.4f}", (4, y + 4), font, 0.38, (40, 40, 40), 1, cv2.LINE_AA)
+    n_groups, n_series = len(groups), len(series)
+    gw = (w - left - right) / n_groups
+    bw = gw * 0.8 / n_series
+    for g, label in enumerate(groups):
+        for s in range(n_series):
+            x = int(left + g * gw + gw * 0.1 + s * bw)
+            y = int(y0 - (y0 - y1) * values[s, g] / vmax)
+            cv2.rectangle(img, (x, y), (int(x + bw) - 2, y0), colours[s % len(colours)], -1)
+        (tw, _), _ = cv2.getTextSize(label, font, 0.4, 1)
+        cv2.putText(img, label, (int(left + g * gw + (gw - tw) / 2), y0 + 18), font, 0.4, (20, 20, 20), 1, cv2.LINE_AA)
+    for s, name in enumerate(series):  # legend
+        x = left + 10 + s * 260
+        cv2.rectangle(img, (x, h - 40), (x + 18, h - 24), colours[s % len(colours)], -1)
+        cv2.putText(img, name, (x + 26, h - 27), font, 0.5, (20, 20, 20), 1, cv2.LINE_AA)
+    if ylabel:
+        cv2.putText(img, ylabel, (left + 6, top + 14), font, 0.42, (60, 60, 60), 1, cv2.LINE_AA)
+    return img.astype(np.float32) / 255.0
+
+
+def texture_plot(members_mean: np.ndarray, prototype: np.ndarray, title: str = "") -> np.ndarray:
+    """Bar chart of mean smoothed magnitude per level and orientation: members vs prototype.
+
+    Both arrays are ``(levels, 2)`` as :func:`facetex.texture.texture_profile` returns.
+    """
+    groups = [f"L{k + 1} {o}" for k in range(len(prototype)) for o in ("x", "y")]
+    ratio = prototype.ravel() / np.maximum(members_mean.ravel(), 1e-12)
+    subtitle = title or f"texture inside the face (prototype / members: {ratio.min():.0%} - {ratio.max():.0%})"
+    return bar_chart(groups, {"members (mean)": members_mean.ravel(), "prototype": prototype.ravel()},
+                     title=subtitle, ylabel="mean smoothed magnitude (eq. 6)")

@@ -167,20 +167,52 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
     return _with_signal(np.asarray(image, np.float32), start, signal, channels)
 
 
-def scaled_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount: float) -> Sigmas:
-    """``current * (numerator / denominator) ** amount`` per subband (guarded ratios).
+#: Width (Gaussian sigma, in pixels of each level) over which the relative
+#: transform estimates the prototypes' texture ratio. A pixel-by-pixel ratio
+#: of two noisy magnitude maps is biased upwards (the mean of a ratio exceeds
+#: the ratio of the means): on London faces it overshot its target by 20 %;
+#: smoothed over 8 px it lands within 2 %.
+RATIO_SMOOTH = 8.0
 
-    The texture transforms are this with ``amount`` = the texture amount:
-    absolute (eq. 9) ``numerator = sigma_p2``, ``denominator = current``;
-    relative ``numerator = sigma_p2``, ``denominator = sigma_p1``.
+
+def _smooth(s: np.ndarray, width: float) -> np.ndarray:
+    return s if width <= 0 else cv2.GaussianBlur(s, (0, 0), width, borderType=cv2.BORDER_REFLECT_101)
+
+
+def _log(s: np.ndarray) -> np.ndarray:
+    return np.log(s + np.float32(EPS))
+
+
+def _unlog(u: np.ndarray, dtype) -> np.ndarray:
+    return np.maximum(np.exp(u) - np.float32(EPS), 0).astype(dtype, copy=False)
+
+
+def blend_target(current: Sigmas, toward: Sigmas, amount: float) -> Sigmas:
+    """Absolute target (eq. 9): ``log`` magnitude moved ``amount`` of the way to ``toward``.
+
+    With ``u = log(sigma + EPS)``: ``u_t = (1 - a) u_current + a u_toward``,
+    so ``a = 1`` gives ``toward`` exactly, ``a = 0`` ``current``.
     """
+    a = np.float32(amount)
+    return [tuple(_unlog((1 - a) * _log(c) + a * _log(t), c.dtype) for c, t in zip(cur, tw))
+            for cur, tw in zip(current, toward)]
+
+
+def shift_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount: float,
+                 smooth: float = RATIO_SMOOTH) -> Sigmas:
+    """Relative target: ``log`` magnitude shifted by ``amount`` times a log ratio, as eq. 4-5 shift.
+
+    ``u_t = u_current + a (u_num - u_den)``, ``u = log(sigma + EPS)``, with
+    ``numerator`` and ``denominator`` smoothed over ``smooth`` pixels first and
+    the ratio clipped to ``[1 / MAX_GAIN, MAX_GAIN]``.
+    """
+    a = np.float32(amount)
+    lim = np.float32(np.log(MAX_GAIN))
     out = []
     for cur, num, den in zip(current, numerator, denominator):
-        pair = []
-        for c, n, d in zip(cur, num, den):
-            ratio = np.clip((n + EPS) / (d + EPS), 1.0 / MAX_GAIN, MAX_GAIN)
-            pair.append((c * ratio ** np.float32(amount)).astype(c.dtype))
-        out.append(tuple(pair))
+        out.append(tuple(
+            _unlog(_log(c) + a * np.clip(_log(_smooth(n, smooth)) - _log(_smooth(d, smooth)), -lim, lim), c.dtype)
+            for c, n, d in zip(cur, num, den)))
     return out
 
 
@@ -218,3 +250,33 @@ class SigmaSum:
     def mean(self) -> Sigmas:
         k = np.float32(1.0 / max(self.count, 1))
         return [(tx * k, ty * k) for tx, ty in self.total]
+
+
+def inside_face(template: Template, shape: tuple[int, int]) -> np.ndarray:
+    """Where texture is measured: the part of :func:`face_mask` at full strength (> 0.99), float32 0/1."""
+    return (face_mask(template, shape) > 0.99).astype(np.float32)
+
+
+def texture_profile(prototype, members, channels: str = "luminance") -> tuple[np.ndarray, np.ndarray]:
+    """Mean smoothed magnitude inside the face per level and orientation, prototype vs members.
+
+    ``prototype`` and ``members`` are :class:`~facetex.face.Face` objects; each
+    member is warped into the prototype's shape first. Returns two
+    ``(levels, 2)`` arrays (columns: G along x, G along y): the members' mean
+    and the prototype's.
+    """
+    from .parallel import imap
+    from .warp import Mesh
+
+    shape = prototype.pixels().shape[:2]
+    levels = wavelet.default_levels(shape)
+    mask = inside_face(prototype.template, shape)
+    mesh = Mesh(prototype.points, shape)
+
+    def member(face):
+        warped = mesh.warp(face.pixels(), face.points)
+        return mean_in_mask(smoothed_magnitudes(texture_signal(warped, channels), levels), mask)
+
+    members_mean = np.mean(list(imap(member, members)), axis=0)
+    proto = mean_in_mask(smoothed_magnitudes(texture_signal(prototype.pixels(), channels), levels), mask)
+    return members_mean, proto

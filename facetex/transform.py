@@ -8,7 +8,10 @@ young and old):
   remains;
 - new shape (eq. 4): ``x' = x_s + shape * (fit(p2) - fit(p1))``;
 - the subject, ``p1`` and ``p2`` are warped into ``x'``;
-- new colour (eq. 5): ``c' = c_s + colour * (c_p2 - c_p1)``.
+- new colour (eq. 5): ``c' = c_s + colour * (c_p2 - c_p1)``;
+- new texture (eq. 9): the subbands of ``c'`` rescaled towards the
+  destination's smoothed magnitudes (``absolute``) or by the ratio of the
+  destination's to the source's (``relative``), see :func:`transform`.
 
 Amounts are independent reals: 0 = none, 1 = the full prototype difference,
 2 = caricature, -1 = the reverse direction. The subject keeps its identity.
@@ -21,6 +24,8 @@ import numpy as np
 from . import align
 from .face import Face, check_compatible
 from .parallel import imap
+from .texture import PASSES, blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
+from .wavelet import default_levels
 from .warp import Mesh, densify
 
 
@@ -37,8 +42,10 @@ def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.n
 
 
 def transform(subject: Face, source: Face, destination: Face, *, shape: float = 1.0,
-              colour: float = 1.0, densify_lines: int = 0) -> Face:
-    """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5).
+              colour: float = 1.0, texture: float = 1.0, texture_mode: str = "relative",
+              texture_mask: str | None = "face", channels: str = "luminance", passes: int = PASSES,
+              densify_lines: int = 0) -> Face:
+    """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9).
 
     Parameters
     ----------
@@ -47,6 +54,27 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         points, ``(x, y)`` pixels); all with the same template layout.
     shape, colour : float
         The shape amount (eq. 4) and colour amount (eq. 5).
+    texture : float
+        The texture amount (default 1). After the shape and colour transform, every
+        subband of the result is rescaled towards a target smoothed magnitude
+        (eq. 9); the gain is raised to this power, so 0 = none, 1 = full,
+        0.5 = half-way in log-magnitude, 2 = exaggerated, -1 = the opposite
+        direction. Works with any colour amount, including 0, at every level.
+    texture_mode : {"relative", "absolute"}
+        ``"absolute"`` (eq. 9 as printed): the target is the destination
+        prototype's smoothed magnitude, both warped into the new shape; the
+        subject takes on the destination's texture. ``"relative"`` (default):
+        the target is the result's own magnitude times
+        ``sigma_p2 / sigma_p1`` (both prototypes warped into the new shape):
+        the subject keeps its texture and receives the group difference, as
+        shape and colour do. See the README for the measurements behind the
+        default.
+    texture_mask : {"face", None}
+        Confine the texture change to the face (default) or not.
+    channels : {"luminance", "rgb"}
+        The signal that carries texture (default luminance).
+    passes : int
+        Rescaling rounds (default 3).
     densify_lines : int
         Extra correspondences per template-line segment for the warps.
 
@@ -65,11 +93,51 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     def into_new_shape(face: Face) -> np.ndarray:
         return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
 
-    if colour == 0:
-        out = into_new_shape(subject)
+    if colour == 0 and texture == 0:
+        c_s = into_new_shape(subject)
+        out = c_s
     else:  # decode and warp the three images in parallel
-        out, diff, c_p1 = imap(into_new_shape, [subject, destination, source])
-        diff -= c_p1
-        diff *= np.float32(colour)
-        out += diff
-    return Face(subject.template.with_points(new), out, subject.path)
+        c_s, c_p2, c_p1 = imap(into_new_shape, [subject, destination, source])
+        out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
+    template = subject.template.with_points(new)
+    if texture != 0:
+        out = transform_texture(out, c_s, c_p1, c_p2, template, amount=texture, mode=texture_mode,
+                                mask=texture_mask, channels=channels, passes=passes)
+    return Face(template, out, subject.path)
+
+
+def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray, destination: np.ndarray,
+                      template, *, amount: float = 1.0, mode: str = "relative", mask: str | None = "face",
+                      channels: str = "luminance", passes: int = PASSES) -> np.ndarray:
+    """The texture step of a transform (eq. 9), on images already in the new shape.
+
+    ``image`` is the shape-and-colour result; ``subject``, ``source`` and
+    ``destination`` are the subject and the two prototypes warped into the
+    same shape (float32 RGB ``(h, w, 3)``); ``template`` is the new shape
+    (``(x, y)`` pixels), used for the face mask.
+
+    The targets start from the *subject's own* smoothed magnitudes
+    ``sigma_s``, not from ``image``'s: with textured prototypes the colour
+    step ``c_s + b (c_p2 - c_p1)`` also adds the two prototypes' unaligned
+    fine texture (on the London set it raises the finest-level magnitude
+    inside the face by ~80 %), which the texture step must not compound.
+
+    In log magnitude ``u = log(sigma + EPS)``:
+
+    - absolute: ``u_t = (1 - a) u_s + a u_p2`` (``a = 1``: eq. 9, the target
+      is the destination's magnitude exactly);
+    - relative: ``u_t = u_s + a (u_p2 - u_p1)``, the exact analogue of eq. 4
+      and 5; the two prototypes' magnitudes are smoothed over
+      ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
+    """
+    levels = default_levels(image.shape)
+    sig = lambda img: smoothed_magnitudes(texture_signal(img, channels), levels)  # noqa: E731
+    sigma_s, sigma_p2 = sig(subject), sig(destination)
+    if mode == "absolute":
+        target = blend_target(sigma_s, sigma_p2, amount)
+    elif mode == "relative":
+        target = shift_target(sigma_s, sigma_p2, sig(source), amount)
+    else:
+        raise ValueError(f"unknown texture mode {mode!r} (use relative or absolute)")
+    m = face_mask(template, image.shape[:2]) if mask == "face" else None
+    return match_texture(image, target, mask=m, channels=channels, passes=passes)

@@ -50,6 +50,11 @@ SMOOTH = H
 
 BORDER = cv2.BORDER_REFLECT_101
 
+#: Sample phase: the low-pass keeps (and the synthesis re-inserts) samples at
+#: indices ``PHASE::2``; 0 is the one that reconstructs exactly with L1/K1 at
+#: even outputs (the tests flip it as a negative control).
+PHASE = 0
+
 #: Default pyramid depth: every level at least this many pixels on its short side.
 MIN_LEVEL_SIZE = 64
 
@@ -147,7 +152,7 @@ def _build_planes(planes: np.ndarray, levels: int, squeeze: bool) -> Pyramid:
         for gx, gy in bands:
             _filter(low, G, None, dst=gx[k])
             _filter(low, None, G, dst=gy[k])
-            low = np.ascontiguousarray(_filter(low, H, H)[0::2, 0::2])
+            low = np.ascontiguousarray(_filter(low, H, H)[PHASE::2, PHASE::2])
         residual[k] = low
 
     for _ in imap(one, range(c)):
@@ -177,7 +182,7 @@ def _collapse_plane(bands, low: np.ndarray) -> np.ndarray:
     for gx, gy in reversed(bands):
         gx, gy = np.ascontiguousarray(gx), np.ascontiguousarray(gy)
         up = np.zeros_like(gx)
-        up[0::2, 0::2] = low
+        up[PHASE::2, PHASE::2] = low[: (up.shape[0] - PHASE + 1) // 2, : (up.shape[1] - PHASE + 1) // 2]
         out = _filter(up, F, F)
         out += _interleaved(_interleaved(gx, L1, L2, axis=1), K1, K2, axis=0)
         out += _interleaved(_interleaved(gy, L1, L2, axis=0), K1, K2, axis=1)
@@ -186,8 +191,16 @@ def _collapse_plane(bands, low: np.ndarray) -> np.ndarray:
 
 
 def smoothed_magnitude(band: np.ndarray) -> np.ndarray:
-    """Eq. 6: ``sigma = h_x * h_y * |w|``, the locally smoothed magnitude of a subband."""
-    return _filter(np.abs(band), SMOOTH, SMOOTH)
+    """Eq. 6: ``sigma = h_x * h_y * |w|``, the locally smoothed magnitude of a subband.
+
+    ``band`` is ``(h, w)`` or planar ``(c, h, w)`` (as :class:`Pyramid` stores it).
+    """
+    mag = np.abs(band)
+    if mag.ndim == 2:
+        return _filter(mag, SMOOTH, SMOOTH)
+    for plane in mag:  # planar: each channel is a contiguous plane
+        _filter(plane, SMOOTH, SMOOTH, dst=plane)
+    return mag
 
 
 def smoothed_magnitudes(pyramid: Pyramid) -> list[tuple[np.ndarray, np.ndarray]]:

@@ -74,3 +74,28 @@ def grid_points(h: int, w: int, n: int = 5, margin: float = 0.2) -> np.ndarray:
     xs = np.linspace(margin * w, (1 - margin) * w, n)
     ys = np.linspace(margin * h, (1 - margin) * h, n)
     return np.array([(x, y) for y in ys for x in xs], dtype=np.float64)
+
+
+@pytest.fixture(scope="session")
+def young_faces(young_paths):
+    from facetex.face import read_face
+
+    return [read_face(p) for p in young_paths]
+
+
+@pytest.fixture(scope="session")
+def old_faces(old_paths):
+    from facetex.face import read_face
+
+    return [read_face(p) for p in old_paths]
+
+
+@pytest.fixture(scope="session")
+def prototypes(young_faces, old_faces):
+    """Plain and textured young/old prototypes of the London set, at full resolution (built once)."""
+    from facetex.prototype import average
+
+    return {
+        "young": average(young_faces), "young_textured": average(young_faces, texture=True),
+        "old": average(old_faces), "old_textured": average(old_faces, texture=True),
+    }

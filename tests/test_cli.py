@@ -142,11 +142,16 @@ def test_demo_runs_without_data(tmp_path, capsys):
     code, out, err = run(capsys, "demo", "-o", tmp_path / "demo")
     assert code == 0, err
     fig = read_image(tmp_path / "demo" / "demo_figure.png")
-    assert fig.shape[1] > 3 * fig.shape[0]  # a row of panels
+    assert fig.shape[1] > 1.4 * fig.shape[0]  # rows of panels
     from facetex.demo import shipped_prototype
     young, old = shipped_prototype("young"), shipped_prototype("old")
-    aged = read_image(tmp_path / "demo" / "aged_colour_only.png")
-    # colour-only ageing: the young face takes the old prototype's mean skin colour
+    aged = read_image(tmp_path / "demo" / "aged_shape_colour.png")
+    # ageing: the young face takes the old prototype's mean skin colour
     face = (slice(200, 400), slice(220, 380))
     mean = lambda im: im[face].reshape(-1, 3).mean(axis=0)
     assert np.abs(mean(aged) - mean(old.image)).max() < 0.25 * np.abs(mean(young.image) - mean(old.image)).max()
+    # the shipped textured prototypes carry the fine texture the plain blends lost
+    from facetex.texture import luminance, smoothed_magnitudes
+    fine = lambda im: smoothed_magnitudes(luminance(im[face]), 2)[0][0].mean()
+    for name in ("young", "old"):
+        assert fine(shipped_prototype(f"{name}_textured").image) > 1.5 * fine(shipped_prototype(name).image)

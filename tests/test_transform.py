@@ -22,7 +22,7 @@ def test_zero_amounts_leave_the_subject_unchanged():
     rng = np.random.default_rng(0)
     p1 = _face(smooth_image(60, 80, 1), pts + rng.normal(0, 2, pts.shape))
     p2 = _face(smooth_image(60, 80, 2), pts + rng.normal(0, 2, pts.shape))
-    out = transform(_face(img, pts), p1, p2, shape=0, colour=0)
+    out = transform(_face(img, pts), p1, p2, shape=0, colour=0, texture=0)
     assert np.abs(out.image - img).max() < 1e-4 and np.allclose(out.template.points, pts)
 
 
@@ -30,7 +30,7 @@ def test_equal_prototypes_change_nothing():
     img = smooth_image(60, 80)
     pts = grid_points(60, 80)
     p = _face(smooth_image(60, 80, 5), pts + 3)
-    out = transform(_face(img, pts), p, p, shape=2.0, colour=-1.5)
+    out = transform(_face(img, pts), p, p, shape=2.0, colour=-1.5, texture=0)
     assert np.abs(out.image - img).max() < 1e-4 and np.allclose(out.template.points, pts)
 
 
@@ -38,7 +38,7 @@ def test_colour_is_subject_plus_amount_times_difference():
     pts = grid_points(40, 40)
     s, c1, c2 = (smooth_image(40, 40, k) for k in (0, 1, 2))
     for beta in (1.0, 0.5, 2.0, -1.0):
-        out = transform(_face(s, pts), _face(c1, pts), _face(c2, pts), shape=0, colour=beta)
+        out = transform(_face(s, pts), _face(c1, pts), _face(c2, pts), shape=0, colour=beta, texture=0)
         assert np.abs(out.image - (s + beta * (c2 - c1))).max() < 1e-4
 
 
@@ -66,7 +66,7 @@ def test_transform_moves_points_and_pixels_together():
     p1 = pts.copy()
     p2 = pts.copy()
     p2[12] += (6, 0)  # the destination prototype has its centre point further right
-    out = transform(_face(img, pts), _face(img, p1), _face(img, p2), shape=1.0, colour=0.0)
+    out = transform(_face(img, pts), _face(img, p1), _face(img, p2), shape=1.0, colour=0.0, texture=0)
     moved = out.template.points[12] - pts[12]
     assert moved[0] > 4  # the similarity fit absorbs a little of the 6 px
     # the pixel that was at the subject's point 12 is now at the new point 12

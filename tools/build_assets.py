@@ -123,7 +123,7 @@ def build_demo(size: int = 600) -> None:
     (OUT / "demo").mkdir(exist_ok=True)
     for name, ids in groups.items():
         faces = [read_face(data_dir() / f"{i}_03.jpg") for i in sorted(ids)]
-        for textured in (False,):
+        for textured in (False, True):
             kwargs = {"texture": True} if textured else {}
             proto = downscale(average(faces, **kwargs), size)
             stem = f"{name}_textured" if textured else name

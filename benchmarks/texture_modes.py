@@ -1,0 +1,81 @@
+"""Measure the two texture-transform modes on London faces (picks the default).
+
+    python benchmarks/texture_modes.py [--subjects 12]
+
+Textured prototypes: young (age <= 22) and old (age >= 35). Subjects: faces
+aged 23-34, in neither prototype. Each is aged young -> old with shape = colour
+= 1 and texture = 1, in both modes. Per mode, inside the face at the three
+finest levels (luminance):
+
+- progress: log(sigma_result / sigma_subject) / log(sigma_old / sigma_young),
+  sigma_subject being the subject's own (warped into the new shape), the two
+  prototypes' warped likewise: 1 = exactly the group difference;
+- to old: sigma_result / sigma of the old prototype in the same shape;
+- identity: correlation of the result's smoothed-magnitude map with the
+  subject's own (warped into the new shape): how much of its own texture
+  pattern (pores, freckles, moles) survives.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import ages, DATA, table  # noqa: E402
+from facetex.face import read_face  # noqa: E402
+from facetex.prototype import average  # noqa: E402
+from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes  # noqa: E402
+from facetex.transform import transform  # noqa: E402
+from facetex.warp import Mesh  # noqa: E402
+
+
+def mesh_warp(base, face):
+    return Mesh(base.template.points, base.image.shape[:2]).warp(face.pixels(), face.points)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--subjects", type=int, default=12)
+    args = ap.parse_args()
+    a = ages()
+    pick = lambda f: [read_face(DATA / f"{i}_03.jpg") for i in sorted(a) if f(a[i])]
+    young = average(pick(lambda x: x <= 22), texture=True)
+    old = average(pick(lambda x: x >= 35), texture=True)
+    subjects = pick(lambda x: 23 <= x <= 34)[: args.subjects]
+    rows = {m: [] for m in ("absolute", "relative")}
+    for s in subjects:
+        base = transform(s, young, old, texture=0)
+        mask = (face_mask(base.template, base.image.shape[:2]) > 0.99).astype(np.float32)
+        sig = lambda img: smoothed_magnitudes(luminance(img), 5)
+        before = sig(mesh_warp(base, s))
+        mesh = Mesh(base.template.points, base.image.shape[:2])  # prototypes in the new shape
+        old_here, young_here = (mesh.warp(p.pixels(), p.points) for p in (old, young))
+        inside = [cv2.resize(mask, before[k][0].shape[::-1], interpolation=cv2.INTER_AREA) > 0.99 for k in range(3)]
+        m_before = mean_in_mask(before, mask)[:3]
+        m_old, m_young = mean_in_mask(sig(old_here), mask)[:3], mean_in_mask(sig(young_here), mask)[:3]
+        for mode in rows:
+            res = transform(s, young, old, texture=1.0, texture_mode=mode)
+            after = sig(res.image)
+            m_after = mean_in_mask(after, mask)[:3]
+            progress = np.log(m_after / m_before) / np.log(m_old / m_young)
+            corr = np.mean([np.corrcoef(after[k][o][inside[k]], before[k][o][inside[k]])[0, 1]
+                            for k in range(3) for o in range(2)])
+            target = m_old if mode == "absolute" else m_before * m_old / m_young
+            rows[mode].append((progress.mean(), (m_after / m_old).mean(), corr, (m_after / target).mean()))
+    out = []
+    for mode, r in rows.items():
+        r = np.array(r)
+        out.append((mode, f"{r[:, 0].mean():.2f} ± {r[:, 0].std():.2f}", f"{r[:, 1].mean():.2f} ± {r[:, 1].std():.2f}",
+                    f"{r[:, 2].mean():.2f}", f"{r[:, 3].mean():.3f}"))
+    print(f"{len(subjects)} subjects aged 23-34, young (<=22) -> old (>=35), texture amount 1, 3 finest levels:")
+    table(out, ("mode", "progress (1 = group diff.)", "sigma / old prototype", "identity corr.", "reached / target"))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,148 @@
+import cv2
+import numpy as np
+import pytest
+
+from conftest import grid_points
+from facetex.face import Face
+from facetex.prototype import average
+from facetex.template import Template
+from facetex.texture import (face_mask, inside_face, luminance, match_texture, mean_in_mask,
+                             smoothed_magnitudes, texture_profile)
+from facetex.transform import transform
+from facetex.warp import Mesh
+
+
+def _lines_image(rng, size=256, region=(64, 192), n=40):
+    """Grey image with thin dark random lines inside a square region.
+
+    Dense enough that lines of different members overlap: where they do not,
+    smoothed magnitudes simply add up and blending loses nothing.
+    """
+    img = np.full((size, size), 160, np.uint8)
+    lo, hi = region
+    for _ in range(n):
+        p, q = rng.uniform(lo, hi, 2), rng.uniform(lo, hi, 2)
+        cv2.line(img, tuple(int(v) for v in p), tuple(int(v) for v in q), 60, 1, cv2.LINE_AA)
+    rgb = np.repeat(img[:, :, None], 3, axis=2).astype(np.float32) / 255
+    return rgb
+
+
+def test_synthetic_lines_lose_texture_in_a_blend_and_eq8_restores_it():
+    rng = np.random.default_rng(0)
+    size, pts = 256, grid_points(256, 256)  # same points: members are already aligned
+    members = [_lines_image(rng) for _ in range(16)]
+    faces = [Face(Template(pts), m) for m in members]
+    region = np.zeros((size, size), np.float32)
+    region[72:184, 72:184] = 1
+    sig = lambda img: mean_in_mask(smoothed_magnitudes(luminance(img)), region)
+    members_mean = np.mean([sig(m) for m in members], axis=0)
+    plain = average(faces)
+    textured = average(faces, texture=True, texture_mask=None)
+    r_plain = sig(plain.image) / members_mean
+    r_tex = sig(textured.image) / members_mean
+    assert len(r_plain) >= 3 and (r_plain[:3] <= 0.5).all(), r_plain
+    assert (np.abs(r_tex - 1) <= 0.15).all(), r_tex
+
+
+def test_constant_images_stay_constant_and_finite():
+    pts = grid_points(64, 64)
+    faces = [Face(Template(pts), np.full((64, 64, 3), v, np.float32)) for v in (0.2, 0.4)]
+    for mask in ("face", None):
+        out = average(faces, texture=True, texture_mask=mask)
+        assert np.isfinite(out.image).all() and np.allclose(out.image, 0.3, atol=1e-5)
+
+
+def test_matching_an_image_to_its_own_texture_changes_little():
+    img = _lines_image(np.random.default_rng(1))
+    target = smoothed_magnitudes(luminance(img))
+    out = match_texture(img, target)
+    assert np.abs(out - img).max() < 0.02
+
+
+def test_rgb_channels_mode_rescales_each_channel():
+    rng = np.random.default_rng(2)
+    pts = grid_points(256, 256)
+    members = [_lines_image(rng) * np.array([1.0, 0.8, 0.6], np.float32) for _ in range(8)]
+    out = average([Face(Template(pts), m) for m in members], texture=True, texture_mask=None, channels="rgb")
+    plain = average([Face(Template(pts), m) for m in members])
+    for c in range(3):
+        s_out = smoothed_magnitudes(out.image[:, :, c])[0][0].mean()
+        s_plain = smoothed_magnitudes(plain.image[:, :, c])[0][0].mean()
+        assert s_out > 1.5 * s_plain
+
+
+def test_face_mask_is_feathered_and_covers_the_face():
+    pts = grid_points(100, 100)
+    m = face_mask(Template(pts), (100, 100), feather=3)
+    assert m.max() > 0.99 and m[0, 0] < 0.01 and 0.1 < m[50, 19] < 0.9  # soft at the hull's edge
+
+
+# ------------------------------------------------------------------ real data
+
+def test_textured_young_prototype_matches_its_members(young_faces, prototypes):
+    members, tex = texture_profile(prototypes["young_textured"], young_faces)
+    _, plain = texture_profile(prototypes["young"], young_faces)
+    # the three finest levels, both orientations
+    assert (np.abs(tex[:3] / members[:3] - 1) <= 0.15).all(), tex[:3] / members[:3]
+    assert (plain[:3] / members[:3] < 0.70).all(), plain[:3] / members[:3]
+
+
+def _sigma_inside(image, template, levels=3):
+    mask = inside_face(template, image.shape[:2])
+    return mean_in_mask(smoothed_magnitudes(luminance(image)), mask)[:levels]
+
+
+def _dest_in_new_shape(result, dest):
+    return Mesh(result.template.points, result.image.shape[:2]).warp(dest.pixels(), dest.points)
+
+
+def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, prototypes):
+    subject = Face(young_faces[0].template, young_faces[0].pixels())
+    src, dst = prototypes["young_textured"], prototypes["old"]  # old prototype: smooth
+    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
+    want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
+    got = _sigma_inside(res.image, res.template)
+    before = _sigma_inside(transform(subject, src, dst, texture=0).image, res.template)
+    assert (np.abs(got / want - 1) <= 0.15).all(), got / want
+    assert (np.abs(before / want - 1) > 0.5).any()  # it had a long way to go
+
+
+def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prototypes):
+    subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
+    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
+    want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
+    got = _sigma_inside(res.image, res.template)
+    assert (np.abs(got / want - 1) <= 0.15).all(), got / want
+
+
+def test_texture_works_with_colour_amount_zero(prototypes):
+    subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
+    plain = transform(subject, src, dst, colour=0, texture=0)
+    tex = transform(subject, src, dst, colour=0, texture=1.0, texture_mode="absolute")
+    assert (_sigma_inside(tex.image, tex.template) > 1.5 * _sigma_inside(plain.image, plain.template)).all()
+
+
+def test_relative_texture_adds_the_group_difference(young_faces, prototypes):
+    # young -> old_textured vs young -> young_textured: a subject becomes more
+    # textured by about sigma(old) / sigma(young) in the new shape.
+    subject = Face(young_faces[3].template, young_faces[3].pixels())
+    src, dst = prototypes["young_textured"], prototypes["old_textured"]
+    res = transform(subject, src, dst, texture=1.0)
+    mesh = Mesh(res.template.points, res.image.shape[:2])
+    s_here = _sigma_inside(mesh.warp(subject.pixels(), subject.points), res.template)
+    ratio = _sigma_inside(mesh.warp(dst.pixels(), dst.points), res.template) / _sigma_inside(
+        mesh.warp(src.pixels(), src.points), res.template)
+    got = _sigma_inside(res.image, res.template)
+    assert (np.abs(got / (s_here * ratio) - 1) <= 0.15).all(), got / (s_here * ratio)
+    # and the amount scales it in log-magnitude: -1 goes the other way
+    rev = transform(subject, src, dst, texture=-1.0)
+    assert (_sigma_inside(rev.image, rev.template) < got).all()
+
+
+def test_texture_amount_zero_is_shape_and_colour_only(prototypes):
+    s, p1, p2 = prototypes["young"], prototypes["young_textured"], prototypes["old_textured"]
+    a = transform(s, p1, p2, texture=0)
+    b = transform(s, p1, p2, texture=0, colour=1, shape=1)
+    assert np.array_equal(a.image, b.image)
+    c = transform(s, p1, p2, texture=1)
+    assert np.abs(c.image - a.image).max() > 0.02
