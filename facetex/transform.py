@@ -130,14 +130,14 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
       and 5; the two prototypes' magnitudes are smoothed over
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
     """
-    levels = default_levels(image.shape)
-    sig = lambda img: smoothed_magnitudes(texture_signal(img, channels), levels)  # noqa: E731
-    sigma_s, sigma_p2 = sig(subject), sig(destination)
-    if mode == "absolute":
-        target = blend_target(sigma_s, sigma_p2, amount)
-    elif mode == "relative":
-        target = shift_target(sigma_s, sigma_p2, sig(source), amount)
-    else:
+    if mode not in ("absolute", "relative"):
         raise ValueError(f"unknown texture mode {mode!r} (use relative or absolute)")
+    levels = default_levels(image.shape)
+    inputs = [subject, destination] + ([source] if mode == "relative" else [])
+    sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, channels), levels), inputs))
+    if mode == "absolute":
+        target = blend_target(sigmas[0], sigmas[1], amount)
+    else:
+        target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount)
     m = face_mask(template, image.shape[:2]) if mask == "face" else None
     return match_texture(image, target, mask=m, channels=channels, passes=passes)
