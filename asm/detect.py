@@ -1,0 +1,109 @@
+"""Face detection for initialising the search: OpenCV's bundled Haar cascades.
+
+No download: the cascades ship inside the opencv wheel (``cv2.data``).
+Detection runs on a copy reduced to at most ``DETECT_SIZE`` pixels on the
+long side; if no face is found upright, the image is tried rotated by
+``ROTATIONS`` degrees (the cascade itself tolerates about +-15 degrees), and
+the roll of the face is estimated from the eyes where the eye cascade finds
+two. Boxes are returned in the original image's pixels.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+DETECT_SIZE = 480
+ROTATIONS = (25.0, -25.0)
+_CACHE: dict = {}
+
+
+@dataclass
+class Detection:
+    """A face found by the detector.
+
+    ``centre`` is the box centre ``(x, y)`` in image pixels, ``width`` the box
+    side in pixels, ``angle`` the face's in-plane roll in radians, in image
+    coordinates (y down): the direction of the line from the image-left eye
+    to the image-right eye (0 = level, positive = clockwise on screen).
+    """
+
+    centre: np.ndarray
+    width: float
+    angle: float
+
+
+def _cascade(name: str) -> cv2.CascadeClassifier:
+    if name not in _CACHE:
+        c = cv2.CascadeClassifier(cv2.data.haarcascades + name)
+        if c.empty():
+            raise RuntimeError(f"OpenCV's {name} is missing from this installation")
+        _CACHE[name] = c
+    return _CACHE[name]
+
+
+def _to_grey_u8(image: np.ndarray) -> np.ndarray:
+    img = np.asarray(image)
+    if img.dtype != np.uint8:
+        img = np.clip(np.rint(img * 255.0), 0, 255).astype(np.uint8)
+    if img.ndim == 3:
+        img = cv2.cvtColor(img, cv2.COLOR_RGB2GRAY)
+    return img
+
+
+def _detect_upright(grey: np.ndarray, min_size: int):
+    boxes = _cascade("haarcascade_frontalface_alt2.xml").detectMultiScale(
+        grey, scaleFactor=1.1, minNeighbors=3, minSize=(min_size, min_size))
+    return [tuple(map(float, b)) for b in boxes]
+
+
+def _eye_roll(grey: np.ndarray, box) -> float | None:
+    """Roll angle (radians, image coordinates) from two eyes found in the box's upper half."""
+    x, y, w, h = (int(round(v)) for v in box)
+    roi = grey[max(y, 0): max(y + h // 2 + h // 8, 0), max(x, 0): max(x + w, 0)]
+    if roi.size == 0:
+        return None
+    eyes = _cascade("haarcascade_eye.xml").detectMultiScale(roi, 1.1, 3, minSize=(max(w // 10, 8),) * 2,
+                                                            maxSize=(max(w // 3, 9),) * 2)
+    if len(eyes) < 2:
+        return None
+    eyes = sorted(eyes, key=lambda e: -e[2])[:2]
+    (ax, ay, aw, ah), (bx, by, bw, bh) = sorted(eyes, key=lambda e: e[0])
+    dx = (bx + bw / 2) - (ax + aw / 2)
+    dy = (by + bh / 2) - (ay + ah / 2)
+    if dx < 0.2 * w:
+        return None
+    return math.atan2(dy, dx)
+
+
+def detect_faces(image: np.ndarray) -> list[Detection]:
+    """Faces in ``image`` (RGB float [0, 1], or uint8/grey), largest first (see :class:`Detection`)."""
+    grey = _to_grey_u8(image)
+    k = min(1.0, DETECT_SIZE / max(grey.shape))
+    small = cv2.resize(grey, None, fx=k, fy=k, interpolation=cv2.INTER_AREA) if k < 1 else grey
+    small = cv2.equalizeHist(small)
+    min_size = max(24, int(0.08 * min(small.shape)))
+    h, w = small.shape
+    found: list[Detection] = []
+    for deg in (0.0,) + ROTATIONS:
+        if deg == 0.0:
+            rotated, R = small, None
+        else:
+            R = cv2.getRotationMatrix2D((w / 2, h / 2), deg, 1.0)
+            rotated = cv2.warpAffine(small, R, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        boxes = _detect_upright(rotated, min_size)
+        for box in boxes:
+            bx, by, bw, bh = box
+            c = np.array([bx + bw / 2, by + bh / 2])
+            if R is not None:  # back to the unrotated small image
+                c = cv2.invertAffineTransform(R) @ np.r_[c, 1.0]
+            roll = _eye_roll(rotated, box)
+            # getRotationMatrix2D turns content by -deg in y-down angles; undo it.
+            angle = (roll or 0.0) + math.radians(deg)
+            found.append(Detection(centre=(c + 0.5) / k - 0.5, width=bw / k, angle=angle))
+        if found:
+            break
+    return sorted(found, key=lambda d: -d.width)

@@ -1,0 +1,163 @@
+"""The trained Active Shape Model and its file format (``.npz``, no pickle).
+
+A model file holds plain arrays plus two JSON strings (the template layout and
+the training settings), so it loads with ``numpy.load(allow_pickle=False)``
+and can be inspected with any npz reader.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from facetex.errors import FacetexError
+from facetex.layout import Layout
+
+from .appearance import ProfileModel
+from .descriptors import RegressionModel
+from .shape_model import ShapeModel
+
+FORMAT = "facetex-asm-1"
+
+
+@dataclass
+class Settings:
+    """Search and training settings, recorded in the model file.
+
+    ``ipd`` is the inter-pupil distance (canonical pixels) at the finest level;
+    each coarser level halves it. ``half`` is the profile half-length,
+    ``search`` the number of candidate offsets each side of a point along its
+    normal, ``search_2d`` the same for points searched on a 2-D grid.
+    ``appearance`` picks the local model: ``"profile"`` (classic normal
+    profiles + Mahalanobis) or ``"hog"`` (gradient-histogram descriptors +
+    per-point displacement regression, :mod:`asm.descriptors`); ``cell`` is
+    the hog cell size and ``perturbations`` the training samples per face and
+    level for the regressors.
+    """
+
+    appearance: str = "hog"
+    levels: int = 3
+    ipd: float = 96.0
+    half: int = 4
+    search: int = 6
+    search_2d: int = 3
+    iterations: tuple = (2, 2, 1)  # per level, coarsest first
+    variance_kept: float = 0.95
+    limit: float = 2.0
+    mirror: bool = True
+    cell: float = 8.0
+    perturbations: int = 6
+    ridge: float = 1.0
+
+    def to_dict(self) -> dict:
+        d = dict(self.__dict__)
+        d["iterations"] = list(self.iterations)
+        return d
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "Settings":
+        d = dict(d)
+        d["iterations"] = tuple(d.get("iterations", cls.iterations))
+        return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
+
+
+@dataclass
+class ASMModel:
+    """Everything needed to delineate a face.
+
+    Attributes
+    ----------
+    layout : Layout
+        The template definition the model places (points, lines, pairs).
+    shape : ShapeModel
+        The point distribution model (model units).
+    profiles : list of ProfileModel or RegressionModel
+        The local appearance model, one per resolution level, finest first.
+    settings : Settings
+    init_scale : float
+        Pose scale (pixels per model unit) per pixel of detector box width.
+    init_offset : ndarray, shape (2,)
+        Model origin relative to the box centre, in box widths (upright frame).
+    training : dict
+        What the model was trained on (counts, ids, timings), for the record.
+    """
+
+    layout: Layout
+    shape: ShapeModel
+    profiles: list
+    settings: Settings
+    init_scale: float
+    init_offset: np.ndarray
+    training: dict = field(default_factory=dict)
+
+    def level_scale(self, level: int) -> float:
+        """Canonical pixels per model unit at ``level`` (0 = finest)."""
+        p0, p1 = self.layout.pupils
+        ipd_model = float(np.hypot(*(self.shape.mean[p1] - self.shape.mean[p0])))
+        return self.settings.ipd / ipd_model / (2 ** level)
+
+    def frame(self, level: int) -> tuple[float, np.ndarray, tuple[int, int]]:
+        """``(scale, centre, (width, height))`` of the canonical frame at ``level``."""
+        scale = self.level_scale(level)
+        margin = self.settings.search + self.settings.half + 4
+        lo = self.shape.mean.min(axis=0) * scale
+        hi = self.shape.mean.max(axis=0) * scale
+        # room for shape variation: 30 % of the extent on each side
+        ext = hi - lo
+        lo, hi = lo - 0.3 * ext - margin, hi + 0.3 * ext + margin
+        size = (int(np.ceil(hi[0] - lo[0])), int(np.ceil(hi[1] - lo[1])))
+        return scale, -lo, size
+
+    # ---------------------------------------------------------------- file I/O
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model as compressed ``.npz`` (atomically)."""
+        import io
+
+        from facetex.imageio import atomic_write_bytes
+
+        arrays = {"format": np.array(FORMAT), "layout": np.array(json.dumps(self.layout.to_dict())),
+                  "settings": np.array(json.dumps(self.settings.to_dict())),
+                  "training": np.array(json.dumps(self.training)),
+                  "init_scale": np.array(self.init_scale), "init_offset": np.asarray(self.init_offset)}
+        arrays.update(self.shape.to_arrays())
+        for k, p in enumerate(self.profiles):
+            if isinstance(p, RegressionModel):
+                arrays.update({f"r{k}_weights": p.weights.astype(np.float16), f"r{k}_cell": np.array(p.cell)})
+            else:
+                arrays.update({f"p{k}_mean1": p.mean1, f"p{k}_icov1": p.icov1.astype(np.float16),
+                               f"p{k}_mean2": p.mean2, f"p{k}_icov2": p.icov2.astype(np.float16),
+                               f"p{k}_half": np.array(p.half), f"p{k}_has_normal": p.has_normal})
+        buf = io.BytesIO()
+        np.savez_compressed(buf, **arrays)
+        atomic_write_bytes(path, buf.getvalue())
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> "ASMModel":
+        """Read a model file written by :meth:`save` (no pickle)."""
+        path = Path(path)
+        try:
+            with np.load(path, allow_pickle=False) as z:
+                a = {k: z[k] for k in z.files}
+        except FileNotFoundError:
+            raise FacetexError("model file not found", path) from None
+        except (OSError, ValueError) as exc:
+            raise FacetexError(f"not a facetex model file ({exc})", path) from None
+        if str(a.get("format", "")) != FORMAT:
+            raise FacetexError(f"not a {FORMAT} model file", path)
+        settings = Settings.from_dict(json.loads(str(a["settings"])))
+        profiles = []
+        for k in range(settings.levels):
+            if f"r{k}_weights" in a:
+                profiles.append(RegressionModel(a[f"r{k}_weights"].astype(np.float32), float(a[f"r{k}_cell"])))
+                continue
+            profiles.append(ProfileModel(a[f"p{k}_mean1"], a[f"p{k}_icov1"].astype(np.float32),
+                                         a[f"p{k}_mean2"], a[f"p{k}_icov2"].astype(np.float32),
+                                         int(a[f"p{k}_half"]), a[f"p{k}_has_normal"].astype(bool)))
+        return cls(layout=Layout.from_dict(json.loads(str(a["layout"]))), shape=ShapeModel.from_arrays(a),
+                   profiles=profiles, settings=settings, init_scale=float(a["init_scale"]),
+                   init_offset=np.asarray(a["init_offset"], dtype=np.float64),
+                   training=json.loads(str(a["training"])))

@@ -1,0 +1,99 @@
+"""The multi-resolution ASM search.
+
+From an initial pose (a face detector box, or given pupils), at each level
+from coarse to fine, iterate:
+
+1. resample the image into the canonical frame of the current estimate
+   (:mod:`asm.frame`): the shape is upright at the level's scale;
+2. for every point, score candidate positions along its normal (or on a 2-D
+   grid for points on no line) by the Mahalanobis distance of their profile
+   to the trained one, and suggest the best;
+3. fit pose and shape parameters to the suggestions
+   (:meth:`asm.shape_model.ShapeModel.fit`), with the parameters constrained;
+
+until few points move or the level's iteration budget is spent. Points are
+``(x, y)`` image pixels, origin top-left.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from facetex import align
+
+from .appearance import normals, profiles_1d, profiles_2d
+from .descriptors import RegressionModel
+from .frame import canonical_image, from_canonical, grey_pyramid, to_canonical
+from .model import ASMModel
+
+
+def initial_pose(model: ASMModel, centre: np.ndarray, width: float, angle: float = 0.0):
+    """Pose (model units -> image pixels) from a detector box: centre, width and roll (radians)."""
+    c, s = math.cos(angle), math.sin(angle)
+    R = np.array([[c, -s], [s, c]])
+    A = model.init_scale * width * R
+    t = np.asarray(centre, dtype=np.float64) + R @ (np.asarray(model.init_offset) * width)
+    return A, t
+
+
+def pose_from_pupils(model: ASMModel, pupils: np.ndarray):
+    """Pose that puts the mean shape's pupils on the given ``(2, 2)`` (x, y) pupil positions."""
+    i, j = model.layout.pupils
+    return align.similarity_fit(model.shape.mean[[i, j]], np.asarray(pupils, dtype=np.float64))
+
+
+def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Best nearby position of every point in the canonical frame, and its cost.
+
+    The cost is the Mahalanobis distance of the chosen profile (profile
+    models) or the length of the predicted move (regression models).
+    """
+    prof = model.profiles[level]
+    st = model.settings
+    if isinstance(prof, RegressionModel):
+        move = prof.displacements(canon, points_c)
+        length = np.hypot(move[:, 0], move[:, 1])
+        cap = np.minimum(1.0, st.search / np.maximum(length, 1e-9))  # no wild jumps
+        return points_c + move * cap[:, None], length
+    nrm, _ = normals(points_c, model.layout.lines)
+    has = prof.has_normal
+    out = points_c.copy()
+    cost = np.zeros(len(points_c))
+    if has.any():
+        c1 = prof.costs_1d(profiles_1d(canon, points_c[has], nrm[has], prof.half, st.search))
+        best = c1.argmin(axis=1)
+        out[has] = points_c[has] + (best - st.search)[:, None] * nrm[has]
+        cost[has] = c1[np.arange(len(best)), best]
+    if (~has).any():
+        c2 = prof.costs_2d(profiles_2d(canon, points_c[~has], prof.half, st.search_2d))
+        g = c2.shape[1]
+        flat = c2.reshape(len(c2), -1).argmin(axis=1)
+        iy, ix = np.divmod(flat, g)
+        out[~has] = points_c[~has] + np.c_[ix - st.search_2d, iy - st.search_2d]
+        cost[~has] = c2.reshape(len(c2), -1)[np.arange(len(flat)), flat]
+    return out, cost
+
+
+def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None,
+           levels: range | None = None) -> tuple[np.ndarray, float]:
+    """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost."""
+    pyr = grey_pyramid(image) if pyramid is None else pyramid
+    b = np.zeros(model.shape.n_modes)
+    levels = range(model.settings.levels - 1, -1, -1) if levels is None else levels
+    mean_cost = float("inf")
+    for level in levels:
+        scale, centre, size = model.frame(level)
+        for _ in range(model.settings.iterations[model.settings.levels - 1 - level]):
+            x_model = model.shape.shape(b)
+            canon = canonical_image(pyr, pose, scale, size, centre)
+            pts_c = to_canonical(x_model, scale, centre)
+            sugg_c, cost = suggest(model, level, canon, pts_c)
+            moved = np.hypot(*(sugg_c - pts_c).T)
+            target = align.apply(pose, from_canonical(sugg_c, scale, centre))
+            b, pose = model.shape.fit(target, b=b)
+            mean_cost = float(cost.mean())
+            if np.mean(moved <= 1.0) >= 0.9:
+                break
+    return align.apply(pose, model.shape.shape(b)), mean_cost

@@ -1,0 +1,181 @@
+"""Training an Active Shape Model from delineated faces.
+
+1. Shapes (and, with ``mirror``, their left-right mirror images, using the
+   layout's mirror pairs) -> Procrustes + PCA shape model.
+2. For every training face and level: the face resampled into the canonical
+   frame of its *true* pose, the descriptor of every point sampled there ->
+   mean and inverse covariance per point and level.
+3. The face detector run on every training image -> the average relation
+   between the detector's box and the true pose (scale and offset), used to
+   initialise the search.
+
+Points are ``(x, y)`` pixels, origin top-left.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+
+from facetex import align
+from facetex.errors import FacetexError
+from facetex.face import Face
+from facetex.layout import Layout, layout_for
+from facetex.parallel import imap
+from facetex.progress import track
+
+from .appearance import fit_profile_model, normals, profiles_1d, profiles_2d
+from .descriptors import describe, fit_regression, orientation_channels
+from .detect import detect_faces
+from .frame import canonical_image, grey_pyramid, pose_scale, to_canonical
+from .model import ASMModel, Settings
+from .shape_model import train_shape_model
+
+
+def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
+    """Points of the left-right mirror image (of an image ``width`` px wide), renumbered by the layout's pairs."""
+    pts = np.array(points, dtype=np.float64)
+    pts[:, 0] = (width - 1) - pts[:, 0]
+    return pts[layout.mirror_permutation()]
+
+
+def mirror_face(image: np.ndarray, points: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
+    """The left-right mirror image of a face and its points (see :func:`mirror_points`)."""
+    return np.ascontiguousarray(image[:, ::-1]), mirror_points(points, image.shape[1], layout)
+
+
+def _layout_for_faces(faces: Sequence[Face], layout: Layout | None) -> Layout:
+    n = faces[0].template.n_points
+    if layout is None:
+        layout = layout_for(n) or Layout("custom", n, faces[0].template.lines)
+    if layout.n_points != n:
+        raise FacetexError(f"the layout {layout.name} has {layout.n_points} points but the faces have {n}")
+    return layout
+
+
+def train(faces: Sequence[Face], layout: Layout | None = None, settings: Settings | None = None,
+          workers: int | None = None, progress: bool = False) -> ASMModel:
+    """Train an :class:`~asm.model.ASMModel` on delineated faces.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        Images with templates of one layout (``(x, y)`` pixels).
+    layout : Layout, optional
+        The template definition (default: the shipped layout with that many
+        points, or the faces' own lines without mirror pairs).
+    settings : Settings, optional
+    """
+    t0 = time.perf_counter()
+    faces = list(faces)
+    if len(faces) < 3:
+        raise FacetexError(f"training needs at least 3 delineated faces, got {len(faces)}")
+    settings = settings or Settings()
+    layout = _layout_for_faces(faces, layout)
+    mirror = settings.mirror and bool(layout.mirror_pairs)
+
+    shapes = [f.points for f in faces]
+    if mirror:
+        shapes += [mirror_points(f.points, int(f.size[1]), layout) for f in faces]
+    shape = train_shape_model(np.stack(shapes), settings.variance_kept, settings.limit)
+
+    model = ASMModel(layout=layout, shape=shape, profiles=[], settings=settings, init_scale=1.0,
+                     init_offset=np.zeros(2))
+    _, has_normal = normals(shape.mean, layout.lines)
+
+    hog = settings.appearance == "hog"
+    if settings.appearance not in ("hog", "profile"):
+        raise FacetexError(f"unknown appearance model {settings.appearance!r} (use hog or profile)")
+
+    def descriptors(job):
+        k, face = job
+        rng = np.random.default_rng(k)
+        img = face.pixels()
+        samples = [(img, face.points)]
+        if mirror:
+            samples.append(mirror_face(img, face.points, layout))
+        out = []
+        for image, pts in samples:
+            pyr = grey_pyramid(image)
+            pose = align.similarity_fit(shape.mean, pts)
+            per_level = []
+            for level in range(settings.levels):
+                scale, centre, size = model.frame(level)
+                if hog:
+                    per_level.append(_regression_samples(pyr, pose, pts, shape.mean, scale, centre, size,
+                                                         settings, rng))
+                    continue
+                canon = canonical_image(pyr, pose, scale, size, centre)
+                c = to_canonical(align.apply(align.invert(pose), pts), scale, centre)
+                nrm, _ = normals(c, layout.lines)
+                d1 = profiles_1d(canon, c[has_normal], nrm[has_normal], settings.half, 0)[:, 0]
+                d2 = profiles_2d(canon, c[~has_normal], settings.half, 0)[:, 0, 0]
+                per_level.append((d1[None], d2[None]))
+            out.append(per_level)
+        det = _init_sample(img, face.points, shape.mean)
+        return out, det
+
+    per_face = list(track(imap(descriptors, enumerate(faces), workers), len(faces), "train", progress))
+    profiles = []
+    for level in range(settings.levels):
+        a = np.concatenate([lv[level][0] for sample, _ in per_face for lv in sample])
+        b = np.concatenate([lv[level][1] for sample, _ in per_face for lv in sample])
+        if hog:
+            profiles.append(fit_regression(a, b, settings.cell, settings.ridge))
+        else:
+            profiles.append(fit_profile_model(a, b, settings.half, has_normal))
+    model.profiles = profiles
+
+    inits = np.array([d for _, d in per_face if d is not None])
+    if len(inits) == 0:
+        raise FacetexError("the face detector found none of the training faces")
+    model.init_scale = float(np.median(inits[:, 0]))
+    model.init_offset = np.median(inits[:, 1:3], axis=0)
+    model.training = {"faces": len(faces), "mirrored": mirror, "detected": int(len(inits)),
+                      "modes": shape.n_modes, "seconds": round(time.perf_counter() - t0, 2),
+                      "names": [f.name for f in faces]}
+    return model
+
+
+def _regression_samples(pyr, pose, pts, mean, scale, centre, size, settings: Settings, rng):
+    """Training pairs (descriptor at a displaced position, displacement back to the truth).
+
+    The frame's pose is perturbed (scale, rotation, shift) as the search's
+    estimate would be, and each point starts a random fraction of the way
+    from the truth to the mean shape, plus jitter: the regressors learn the
+    whole range from the detector's initial guess to convergence.
+    """
+    descs, moves = [], []
+    for _ in range(settings.perturbations):
+        ang = rng.normal(0, np.radians(4))
+        k = np.exp(rng.normal(0, 0.05))
+        R = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+        shift = rng.normal(0, 0.03, 2) * np.hypot(*(mean[1] - mean[0]))
+        p_pose = (pose[0] @ R, pose[1] + pose[0] @ shift)
+        canon = canonical_image(pyr, p_pose, scale, size, centre)
+        truth = to_canonical(align.apply(align.invert(p_pose), pts), scale, centre)
+        start = to_canonical(mean, scale, centre)
+        alpha = rng.uniform(0, 1)
+        current = truth + alpha * (start - truth) + rng.normal(0, 1.0, truth.shape)
+        channels = orientation_channels(canon, settings.cell)
+        descs.append(describe(channels, current, settings.cell))
+        moves.append(truth - current)
+    return np.stack(descs), np.stack(moves)
+
+
+def _init_sample(image: np.ndarray, points: np.ndarray, mean: np.ndarray):
+    """(scale per box width, offset x, offset y) of the true pose relative to the detector box."""
+    dets = detect_faces(image)
+    if not dets:
+        return None
+    pose = align.similarity_fit(mean, points)
+    origin = pose[1]
+    det = min(dets, key=lambda d: np.hypot(*(d.centre - origin)))
+    if np.hypot(*(det.centre - origin)) > det.width:  # not this face
+        return None
+    c, s = np.cos(-det.angle), np.sin(-det.angle)
+    rel = np.array([[c, -s], [s, c]]) @ (origin - det.centre) / det.width
+    return np.array([pose_scale(pose) / det.width, rel[0], rel[1]])
+
