@@ -154,7 +154,8 @@ def fit_profile_model(desc1: np.ndarray, desc2: np.ndarray, half: int, has_norma
             return np.zeros((0, d.shape[2])), np.zeros((0, d.shape[2], d.shape[2]))
         mean = d.mean(axis=0)
         z = d - mean
-        cov = np.einsum("kni,knj->nij", z, z) / max(len(d) - 1, 1)
+        zt = z.transpose(1, 0, 2)
+        cov = zt.transpose(0, 2, 1) @ zt / max(len(d) - 1, 1)
         dim = cov.shape[-1]
         reg = ridge * np.trace(cov, axis1=1, axis2=2)[:, None, None] / dim * np.eye(dim)
         return mean, np.linalg.inv(cov + reg + 1e-12 * np.eye(dim))

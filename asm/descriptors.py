@@ -95,6 +95,7 @@ def fit_regression(descriptors: np.ndarray, displacements: np.ndarray, cell: flo
     d = X.shape[2]
     reg = ridge * np.eye(d)
     reg[-1, -1] = 0.0  # do not shrink the bias
-    XtX = np.einsum("nki,nkj->nij", X, X) + reg
-    XtY = np.einsum("nki,nkj->nij", X, Y)
+    Xt = X.transpose(0, 2, 1)
+    XtX = Xt @ X + reg  # batched matmul runs on BLAS (einsum here does not)
+    XtY = Xt @ Y
     return RegressionModel(np.linalg.solve(XtX, XtY).astype(np.float32), float(cell))

@@ -106,9 +106,9 @@ class ASMModel:
         margin = self.settings.search + self.settings.half + 4
         lo = self.shape.mean.min(axis=0) * scale
         hi = self.shape.mean.max(axis=0) * scale
-        # room for shape variation: 30 % of the extent on each side
+        # room for shape variation: 10 % of the extent on each side
         ext = hi - lo
-        lo, hi = lo - 0.3 * ext - margin, hi + 0.3 * ext + margin
+        lo, hi = lo - 0.1 * ext - margin, hi + 0.1 * ext + margin
         size = (int(np.ceil(hi[0] - lo[0])), int(np.ceil(hi[1] - lo[1])))
         return scale, -lo, size
 

@@ -41,6 +41,25 @@ Warps every member into the prototype's shape and compares the mean smoothed
 magnitude (eq. 6) inside the face, per level and orientation. A plain
 prototype sits well below its members at the fine levels; a textured one
 should match them. The numbers go to PLOT.csv beside the chart.""",
+    "train-asm": """examples:
+  facetex train-asm london/*.jpg -o my_model.npz
+  facetex train-asm london/*.jpg -o classic179.npz --points 179 --appearance profile
+
+Learns a shape model and local appearance models from delineated faces
+(their .tem beside them); 80 faces take about 20 s.""",
+    "delineate": """examples:
+  facetex delineate photos/*.jpg -o tems/
+  facetex delineate photos/*.jpg -o tems/ --show --model my_model.npz
+  facetex delineate photo.jpg -o tems/ --pupils 565,632,778,624
+
+Writes DIR/<image stem>.tem in the model's layout; an existing file is kept
+unless --overwrite. An image without a detectable face is reported and the
+others continue; the exit code is non-zero if any failed.""",
+    "eval-asm": """examples:
+  facetex eval-asm --model my_model.npz test/*.jpg
+
+NME = mean point error / inter-pupil distance (points 0 and 1); a face fails
+when its NME exceeds 0.10.""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -144,6 +163,114 @@ def cmd_texture_plot(args) -> int:
     return 0
 
 
+def _training_faces(args):
+    """The FACEs of a train/eval command, restricted to the layout asked for by --points."""
+    from .face import Face
+    from .layout import load_layout
+
+    faces = _faces_from_args(args.faces, getattr(args, "skip_bad", False))
+    points = getattr(args, "points", "all")
+    if points == "all":
+        return faces, None
+    layout = load_layout(f"frl_{points}")
+    n = faces[0].template.n_points if faces else 0
+    if n < layout.n_points:
+        raise FacetexError(f"--points {points} needs templates of at least {layout.n_points} points; "
+                           f"these have {n}", faces[0].path)
+    keep = list(range(layout.n_points))
+    faces = [Face(f.template.subset(keep), f.image, f.path, f.size) for f in faces]
+    return faces, layout
+
+
+def cmd_train_asm(args) -> int:
+    import asm
+
+    faces, layout = _training_faces(args)
+    out = Path(args.output)
+    if out.suffix != ".npz":
+        raise FacetexError("the model file name must end in .npz", out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    settings = asm.Settings(appearance=args.appearance, mirror=not args.no_mirror)
+    t0 = time.perf_counter()
+    model = asm.train(faces, layout=layout, settings=settings, workers=args.workers, progress=True)
+    model.save(out)
+    _report(args, f"trained on {len(faces)} faces ({model.shape.n_modes} shape modes, "
+                  f"{model.training['detected']} detected) in {time.perf_counter() - t0:.1f} s; wrote {out} "
+                  f"({out.stat().st_size / 1e6:.1f} MB)")
+    return 0
+
+
+def cmd_delineate(args) -> int:
+    import asm
+
+    from .figures import draw_template
+    from .imageio import read_image, write_image
+    from .progress import track
+    from .template import write_tem
+
+    model = asm.load_model(args.model)
+    out = Path(args.output)
+    out.mkdir(parents=True, exist_ok=True)
+    pupils = None
+    if args.pupils:
+        try:
+            v = [float(x) for x in args.pupils.split(",")]
+            assert len(v) == 4
+        except (ValueError, AssertionError):
+            raise FacetexError("--pupils takes x1,y1,x2,y2 (image-left pupil first)") from None
+        pupils = [[v[0], v[1]], [v[2], v[3]]]
+    failed = 0
+    for path in track(args.images, len(args.images), "delineate", True):
+        path = Path(path)
+        tem = out / f"{path.stem}.tem"
+        try:
+            if tem.exists() and not args.overwrite:
+                raise FacetexError(f"{tem} exists (pass --overwrite to replace it)", path)
+            if tem.resolve() == path.with_suffix(".tem").resolve() and not args.overwrite:
+                raise FacetexError("would overwrite the image's own template", path)
+            image = read_image(path)
+            try:
+                template = asm.delineate(image, model, pupils=pupils)
+            except FacetexError as exc:
+                raise FacetexError(exc.reason, path) from None
+            write_tem(tem, template)
+            if args.show:
+                write_image(out / f"{path.stem}_overlay.png", draw_template(image, template))
+            _report(args, f"{path.name}: wrote {tem}")
+        except FacetexError as exc:
+            failed += 1
+            print(f"facetex: error: {exc}", file=sys.stderr)
+    if failed:
+        raise FacetexError(f"{failed} of {len(args.images)} images not delineated")
+    return 0
+
+
+def cmd_eval_asm(args) -> int:
+    import asm
+    from asm.evaluate import evaluate
+
+    from .progress import track
+
+    model = asm.load_model(args.model)
+    faces, _ = _training_faces(args)
+    keep = list(range(model.layout.n_points))
+    preds, truths, failed = {}, {}, []
+    for face in track(faces, len(faces), "evaluate", True):
+        truth = face.template.subset(keep).points if face.template.n_points > len(keep) else face.points
+        if len(truth) != model.layout.n_points:
+            raise FacetexError(f"template has {len(truth)} points; the model places {model.layout.n_points}",
+                               face.path)
+        try:
+            preds[face.name] = asm.delineate(face.pixels(), model).points
+            truths[face.name] = truth
+        except FacetexError:
+            failed.append(face.name)
+    report = evaluate(preds, truths, model.layout, failed)
+    for line in report.lines():
+        print(line)
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -231,6 +358,33 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--channels", choices=["luminance", "rgb"], default="luminance")
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     p.set_defaults(func=cmd_texture_plot)
+
+    p = add("train-asm", "train an Active Shape Model for automatic delineation")
+    p.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images (each with its .tem)")
+    p.add_argument("-o", "--output", required=True, metavar="MODEL.npz", help="model file to write")
+    p.add_argument("--points", choices=["179", "189", "all"], default="all",
+                   help="train on the classic 179-point subset, the 189-point layout, or all points (default)")
+    p.add_argument("--appearance", choices=["hog", "profile"], default="hog",
+                   help="local appearance model: gradient-histogram regressors (default) or classic profiles")
+    p.add_argument("--no-mirror", action="store_true", help="do not augment with mirror images")
+    p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
+    p.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
+    p.set_defaults(func=cmd_train_asm)
+
+    p = add("delineate", "place a template on new face photographs automatically")
+    p.add_argument("images", nargs="+", metavar="IMAGE", help="face photographs")
+    p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for DIR/<image stem>.tem")
+    p.add_argument("--model", default=None, metavar="MODEL.npz", help="model file (default: the shipped model)")
+    p.add_argument("--overwrite", action="store_true", help="replace existing .tem files")
+    p.add_argument("--show", action="store_true", help="also write DIR/<stem>_overlay.png for a visual check")
+    p.add_argument("--pupils", metavar="X1,Y1,X2,Y2", help="start from known pupil positions instead of the detector")
+    p.set_defaults(func=cmd_delineate)
+
+    p = add("eval-asm", "measure a model's accuracy on delineated faces (NME, per region, failures)")
+    p.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images (each with its .tem)")
+    p.add_argument("--model", default=None, metavar="MODEL.npz", help="model file (default: the shipped model)")
+    p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
+    p.set_defaults(func=cmd_eval_asm, points="all")
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")

@@ -32,24 +32,52 @@ def stack_rows(rows: list[np.ndarray]) -> np.ndarray:
     return np.vstack(padded)
 
 
+def demo_subject():
+    """A real photograph that ships with a dependency, delineated by the default model.
+
+    scikit-image's ``data.astronaut()``: Eileen Collins, NASA (public domain).
+    """
+    import asm
+    from skimage import data
+
+    from .face import Face
+
+    image = data.astronaut().astype(np.float32) / 255.0
+    return Face(asm.delineate(image), image)
+
+
+def _crop_to_face(image: np.ndarray, template, margin: float = 0.35) -> np.ndarray:
+    lo, hi = template.points.min(axis=0), template.points.max(axis=0)
+    pad = margin * (hi - lo)
+    x0, y0 = np.maximum(lo - pad, 0).astype(int)
+    x1, y1 = np.minimum(hi + pad, image.shape[1::-1]).astype(int)
+    return image[y0:y1, x0:x1]
+
+
 def run_demo(out: Path) -> Iterator[str]:
     """Write the demo's images and figure into ``out``; yield a line per file."""
     young, old = shipped_prototype("young"), shipped_prototype("old")
     young_t, old_t = shipped_prototype("young_textured"), shipped_prototype("old_textured")
-    subject = young_t
+    subject = demo_subject()
+    write_face(out / "astronaut.png", subject)
+    yield f"wrote {out / 'astronaut.png'} (+ .tem, delineated automatically)"
     results = {
-        "shape + colour": transform(subject, young_t, old_t, texture=0),
-        "shape + colour + texture": transform(subject, young_t, old_t, texture=1),
+        "older: shape + colour": transform(subject, young_t, old_t, texture=0),
+        "older: + texture": transform(subject, young_t, old_t, texture=1),
+        "younger: + texture": transform(subject, young_t, old_t, shape=-1, colour=-1, texture=-1),
     }
     for label, res in results.items():
-        stem = "aged_" + label.replace(" + ", "_").replace(" ", "_")
+        stem = "astronaut_" + label.replace(": ", "_").replace(" + ", "_").replace("+ ", "").replace(" ", "_")
         write_face(out / f"{stem}.png", res)
         yield f"wrote {out / stem}.png (+ .tem)"
     prototypes = sheet([young.image, young_t.image, old.image, old_t.image],
                        ["young prototype", "young, textured", "old prototype", "old, textured"], height=360,
                        title="prototypes of the London set: plain blend vs texture-enhanced (eq. 6-8)")
-    transforms = sheet([draw_template(subject.image, subject.template)] + [r.image for r in results.values()],
-                       ["subject (template)"] + [f"aged: {k}" for k in results], height=360,
-                       title="transform by the young -> old prototype difference, without and with texture")
+    crop = lambda face: _crop_to_face(face.image, subject.template)  # noqa: E731
+    transforms = sheet([_crop_to_face(draw_template(subject.image, subject.template), subject.template),
+                        crop(subject)] + [crop(r) for r in results.values()],
+                       ["delineated automatically", "original"] + list(results), height=360,
+                       title="a new photograph, delineated by the shipped ASM, transformed by the "
+                             "young -> old difference")
     write_image(out / "demo_figure.png", stack_rows([prototypes, transforms]))
     yield f"wrote {out / 'demo_figure.png'} (before/after figure)"

@@ -132,7 +132,24 @@ def build_demo(size: int = 600) -> None:
             print(f"wrote demo/{stem}.png from {len(faces)} faces")
 
 
+def build_asm() -> None:
+    """The default Active Shape Model: all 102 London faces, mirrored, default settings."""
+    import time
+
+    import asm
+    from facetex.face import read_face
+
+    faces = [read_face(data_dir() / f"{i}_03.jpg") for i in london_ids()]
+    t0 = time.perf_counter()
+    model = asm.train(faces)
+    model.training["source"] = "Face Research Lab London Set v5 (DeBruine & Jones 2017), CC BY 4.0"
+    out = OUT / "asm_default.npz"
+    model.save(out)
+    print(f"wrote {out.name}: {len(faces)} faces, {model.shape.n_modes} modes, "
+          f"{time.perf_counter() - t0:.1f} s, {out.stat().st_size / 1e6:.2f} MB")
+
+
 if __name__ == "__main__":
-    what = sys.argv[1:] or ["layouts", "demo"]
+    what = sys.argv[1:] or ["layouts", "demo", "asm"]
     for w in what:
-        {"layouts": build_layouts, "demo": build_demo}[w]()
+        {"layouts": build_layouts, "demo": build_demo, "asm": build_asm}[w]()
