@@ -2,10 +2,12 @@
 
 No download: the cascades ship inside the opencv wheel (``cv2.data``).
 Detection runs on a copy reduced to at most ``DETECT_SIZE`` pixels on the
-long side; if no face is found upright, the image is tried rotated by
-``ROTATIONS`` degrees (the cascade itself tolerates about +-15 degrees), and
-the roll of the face is estimated from the eyes where the eye cascade finds
-two. Boxes are returned in the original image's pixels.
+long side. A detection is *confirmed* when the eye cascade finds two eyes in
+its upper half; the eyes also give the face's roll. If no upright detection
+is confirmed (the face cascade tolerates only about +-15 degrees of roll, and
+false positives have no eyes), the image is tried rotated by ``ROTATIONS``
+degrees as well. Confirmed faces come first, then larger ones. Boxes are
+returned in the original image's pixels.
 """
 
 from __future__ import annotations
@@ -34,6 +36,7 @@ class Detection:
     centre: np.ndarray
     width: float
     angle: float
+    confirmed: bool = False
 
 
 def _cascade(name: str) -> cv2.CascadeClassifier:
@@ -103,7 +106,8 @@ def detect_faces(image: np.ndarray) -> list[Detection]:
             roll = _eye_roll(rotated, box)
             # getRotationMatrix2D turns content by -deg in y-down angles; undo it.
             angle = (roll or 0.0) + math.radians(deg)
-            found.append(Detection(centre=(c + 0.5) / k - 0.5, width=bw / k, angle=angle))
-        if found:
+            found.append(Detection(centre=(c + 0.5) / k - 0.5, width=bw / k, angle=angle,
+                                   confirmed=roll is not None))
+        if any(d.confirmed for d in found):
             break
-    return sorted(found, key=lambda d: -d.width)
+    return sorted(found, key=lambda d: (not d.confirmed, -d.width))

@@ -145,13 +145,24 @@ def test_demo_runs_without_data(tmp_path, capsys):
     assert fig.shape[1] > 1.4 * fig.shape[0]  # rows of panels
     from facetex.demo import shipped_prototype
     young, old = shipped_prototype("young"), shipped_prototype("old")
-    aged = read_image(tmp_path / "demo" / "aged_shape_colour.png")
-    # ageing: the young face takes the old prototype's mean skin colour
-    face = (slice(200, 400), slice(220, 380))
-    mean = lambda im: im[face].reshape(-1, 3).mean(axis=0)
-    assert np.abs(mean(aged) - mean(old.image)).max() < 0.25 * np.abs(mean(young.image) - mean(old.image)).max()
+    # the photograph was delineated: a full template on the face (Eileen Collins, face ~ x 170-300, y 50-200)
+    tem = read_tem(tmp_path / "demo" / "astronaut.tem")
+    assert tem.n_points == 189
+    lx, ly = tem.points[0]
+    rx, ry = tem.points[1]
+    assert 170 < lx < rx < 300 and 80 < ly < 150 and 80 < ry < 150
+    # ageing moves the skin colour from the young towards the old prototype's
+    orig = read_image(tmp_path / "demo" / "astronaut.png")
+    older = read_image(tmp_path / "demo" / "astronaut_older_texture.png")
+    younger = read_image(tmp_path / "demo" / "astronaut_younger_texture.png")
+    face = (slice(int(ly), int(ly) + 60), slice(int(lx), int(rx)))
+    mean = lambda im, region=face: im[region].reshape(-1, 3).mean(axis=0)
+    proto_face = (slice(230, 330), slice(240, 360))
+    shift = mean(old.image, proto_face) - mean(young.image, proto_face)
+    assert np.dot(mean(older) - mean(orig), shift) > 0.3 * np.dot(shift, shift)
+    assert np.dot(mean(younger) - mean(orig), shift) < -0.3 * np.dot(shift, shift)
     # the shipped textured prototypes carry the fine texture the plain blends lost
     from facetex.texture import luminance, smoothed_magnitudes
-    fine = lambda im: smoothed_magnitudes(luminance(im[face]), 2)[0][0].mean()
+    fine = lambda im: smoothed_magnitudes(luminance(im[proto_face]), 2)[0][0].mean()
     for name in ("young", "old"):
         assert fine(shipped_prototype(f"{name}_textured").image) > 1.5 * fine(shipped_prototype(name).image)

@@ -1,0 +1,195 @@
+"""Automatic delineation: known-answer tests of the parts, and the London split evaluation."""
+
+import cv2
+import numpy as np
+import pytest
+
+import asm
+from asm.appearance import normals, profiles_1d, sample_lines
+from asm.evaluate import FAILURE_NME, evaluate, nme
+from asm.search import search
+from asm.shape_model import train_shape_model
+from asm.train import mirror_points
+from facetex import align
+from facetex.errors import FacetexError
+from facetex.face import read_face
+from facetex.layout import load_layout
+from facetex.template import Line
+
+
+# ------------------------------------------------------------------ shape model
+
+def _known_mode_shapes(rng, n_shapes=60):
+    base = np.c_[np.cos(np.linspace(0, 2 * np.pi, 12, endpoint=False)),
+                 np.sin(np.linspace(0, 2 * np.pi, 12, endpoint=False))]
+    mode1 = np.zeros_like(base)
+    mode1[:, 0] = base[:, 0]          # stretch in x
+    mode2 = np.zeros_like(base)
+    mode2[:6, 1] = 0.3                # lift one half
+    shapes = []
+    for _ in range(n_shapes):
+        s = base + rng.normal(0, 0.2) * mode1 + rng.normal(0, 0.1) * mode2
+        c, si = np.cos(rng.uniform(-1, 1)), np.sin(rng.uniform(-1, 1))
+        A = rng.uniform(50, 150) * np.array([[c, -si], [si, c]])
+        shapes.append(s @ A.T + rng.uniform(0, 500, 2))
+    return np.stack(shapes), mode1, mode2
+
+
+def test_shape_model_finds_the_known_modes():
+    shapes, mode1, mode2 = _known_mode_shapes(np.random.default_rng(0))
+    model = train_shape_model(shapes, variance_kept=0.999)
+    assert model.n_modes >= 2
+    # The two known directions, less what alignment removes (translation,
+    # rotation and scale about the mean), lie in the span of the first two modes.
+    mean = model.mean
+    sim = np.stack([np.tile([1.0, 0.0], len(mean)), np.tile([0.0, 1.0], len(mean)),
+                    np.c_[-mean[:, 1], mean[:, 0]].ravel(), mean.ravel()])
+    q, _ = np.linalg.qr(sim.T)
+    span = model.modes[:2]
+    for m in (mode1, mode2):
+        v = m.ravel() - q @ (q.T @ m.ravel())
+        v /= np.linalg.norm(v)
+        assert np.linalg.norm(span @ v) > 0.95
+    assert model.variances[0] > model.variances[1] > 0
+
+
+def test_a_shape_built_from_known_parameters_is_recovered():
+    shapes, _, _ = _known_mode_shapes(np.random.default_rng(1))
+    model = train_shape_model(shapes, variance_kept=0.999)
+    b_true = 1.5 * np.sqrt(model.variances) * np.r_[1, -1, np.zeros(model.n_modes - 2)]
+    pose = (70 * np.array([[np.cos(0.3), -np.sin(0.3)], [np.sin(0.3), np.cos(0.3)]]), np.array([200.0, 150.0]))
+    target = align.apply(pose, model.shape(b_true))
+    b, fitted = model.fit(target)
+    assert np.allclose(b, b_true, atol=1e-6)
+    assert np.allclose(fitted[0], pose[0], atol=1e-6) and np.allclose(fitted[1], pose[1], atol=1e-6)
+
+
+def test_fit_constrains_the_parameters():
+    shapes, _, _ = _known_mode_shapes(np.random.default_rng(2))
+    model = train_shape_model(shapes, variance_kept=0.999, limit=2.0)
+    wild = align.apply((80 * np.eye(2), np.zeros(2)), model.shape(10 * np.sqrt(model.variances)))
+    b, _ = model.fit(wild)
+    assert (np.abs(b) <= 2.0 * np.sqrt(model.variances) + 1e-9).all()
+
+
+# ------------------------------------------------------------------ profiles
+
+def test_sample_lines_is_bilinear_on_a_ramp():
+    ramp = np.tile(np.arange(100, dtype=np.float32), (50, 1))  # value = x
+    s = sample_lines(ramp, np.array([[10.25, 20.0]]), np.array([[0.5, 0.0]]), 5)
+    assert np.allclose(s, [[10.25, 10.75, 11.25, 11.75, 12.25]], atol=1e-3)
+
+
+def test_profile_along_normal_peaks_at_the_edge():
+    img = np.zeros((60, 100), np.float32)
+    img[:, 50:] = 1.0
+    d = profiles_1d(img, np.array([[47.0, 30.0]]), np.array([[1.0, 0.0]]), half=3, search=5)
+    # descriptor at offset k is centred at x = 47 + k: the symmetric edge profile sits at k = +2.5 -> 2 or 3
+    centre = d[0, :, 3]
+    assert np.argmax(centre) in (7, 8)
+    assert np.allclose(np.abs(d[0]).sum(axis=-1)[centre > 0], 1.0, atol=1e-3)  # normalised to unit L1
+
+
+def test_normals_of_lines_and_isolated_points():
+    pts = np.array([[0, 0], [10, 0], [20, 0], [5, 30.0]])
+    nrm, has = normals(pts, [Line((0, 1, 2)), Line((3, 3))])
+    assert has.tolist() == [True, True, True, False]
+    assert np.allclose(np.abs(nrm[:3]), [[0, 1]] * 3)
+
+
+def test_mirror_points_swaps_pairs_and_is_an_involution():
+    layout = load_layout("frl_189")
+    pts = np.random.default_rng(0).uniform(0, 1000, (189, 2))
+    m = mirror_points(pts, 1350, layout)
+    assert np.allclose(m[0], [1349 - pts[1, 0], pts[1, 1]])  # left pupil <- mirrored right pupil
+    assert np.allclose(mirror_points(m, 1350, layout), pts)
+
+
+# ------------------------------------------------------------------ real data
+
+def _split(london):
+    ids = sorted(p.stem.split("_")[0] for p in london.glob("*_03.tem"))
+    test = [i for k, i in enumerate(ids) if k % 5 == 4]
+    train = [i for k, i in enumerate(ids) if k % 5 != 4]
+    return train, test
+
+
+@pytest.fixture(scope="session")
+def split_model(london):
+    train, _ = _split(london)
+    return asm.train([read_face(london / f"{i}_03.jpg") for i in train])
+
+
+@pytest.fixture(scope="session")
+def test_faces(london):
+    _, test = _split(london)
+    return [read_face(london / f"{i}_03.jpg", load=True) for i in test]
+
+
+def test_model_file_roundtrip_without_pickle(split_model, test_faces, tmp_path):
+    path = tmp_path / "m.npz"
+    split_model.save(path)
+    with np.load(path, allow_pickle=False) as z:  # plain arrays only
+        assert "format" in z.files
+    again = asm.load_model(path)
+    img = test_faces[0].pixels()
+    a, b = asm.delineate(img, split_model).points, asm.delineate(img, again).points
+    assert np.abs(a - b).max() < 0.05  # float16 storage of the regressors
+    assert path.stat().st_size < 5e6
+
+
+def test_search_converges_from_a_displaced_start(split_model, test_faces):
+    face = test_faces[1]
+    truth = face.points
+    true_pose = align.similarity_fit(split_model.shape.mean, truth)
+    ipd = np.hypot(*(truth[1] - truth[0]))
+    c, s = np.cos(0.15), np.sin(0.15)
+    start = (true_pose[0] @ (1.1 * np.array([[c, -s], [s, c]])), true_pose[1] + [0.15 * ipd, -0.1 * ipd])
+    start_nme = nme(align.apply(start, split_model.shape.mean), truth)
+    found, _ = search(split_model, face.pixels(), start)
+    assert start_nme > 0.12
+    assert nme(found, truth) < 0.06
+
+
+def test_london_split_accuracy(split_model, test_faces):
+    preds = {f.name: asm.delineate(f.pixels(), split_model).points for f in test_faces}
+    report = evaluate(preds, {f.name: f.points for f in test_faces}, split_model.layout)
+    print("\n".join(report.lines()))
+    assert len(report.per_face) == 20
+    assert report.mean <= 0.056
+    assert report.per_face.max() <= FAILURE_NME
+    assert set(report.per_region) >= {"eyes", "brows", "nose", "mouth", "outline"}
+
+
+@pytest.mark.parametrize("kind", ["rotated", "small"])
+def test_robust_to_rotation_and_size(split_model, test_faces, kind):
+    errors = []
+    for face in test_faces[:8]:
+        img, pts = face.pixels(), face.points
+        if kind == "rotated":  # 20 degrees about an off-centre point
+            M = cv2.getRotationMatrix2D((640.0, 700.0), 20.0, 1.0)
+            size = img.shape[1::-1]
+        else:                  # a face about 160 px wide, off centre in a 640 px frame
+            M = np.array([[0.33, 0, 150.0], [0, 0.33, 60.0]])
+            size = (640, 640)
+        moved = cv2.warpAffine(img, M, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+        errors.append(nme(asm.delineate(moved, split_model).points, pts @ M[:, :2].T + M[:, 2]))
+    assert np.mean(errors) <= 0.056 and max(errors) <= FAILURE_NME
+
+
+def test_no_face_is_a_clear_error(split_model):
+    with pytest.raises(FacetexError, match="no face found"):
+        asm.delineate(np.full((300, 400, 3), 0.7, np.float32), split_model)
+
+
+def test_known_pupils_start(split_model, test_faces):
+    face = test_faces[2]
+    found = asm.delineate(face.pixels(), split_model, pupils=face.points[:2]).points
+    assert nme(found, face.points) < 0.06
+
+
+def test_shipped_default_model_loads_and_delineates(test_faces):
+    model = asm.load_model()
+    assert model.layout.n_points == 189 and model.training["faces"] == 102
+    found = asm.delineate(test_faces[0].pixels(), model).points
+    assert nme(found, test_faces[0].points) < 0.06  # (it has seen this face: a sanity check only)
