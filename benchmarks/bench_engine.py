@@ -15,24 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, faces, facetex, measure, table
-
-
-def in_process_transform(subject: str, tmp: Path, runs: int = 5) -> float:
-    """Median seconds of transform() alone, inputs already decoded."""
-    import statistics
-    import time
-
-    from facetex.face import read_face
-    from facetex.transform import transform
-
-    s, p1, p2 = (read_face(p, load=True) for p in (subject, tmp / "young.png", tmp / "old.png"))
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        transform(s, p1, p2)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+from common import all_faces, faces, facetex, measure, table, time_transform
 
 
 def main() -> None:
@@ -51,15 +34,15 @@ def main() -> None:
             rows.append((label, f"{wall:.2f}", f"{rss:.0f}", target))
         measure(facetex("average", *old, "-o", str(tmp / "old.png"), "-q"), 1)
         wall, rss = measure(facetex("transform", young[0], "-o", str(tmp / "t.png"), "--from", str(tmp / "young.png"),
-                                    "--to", str(tmp / "old.png"), "-q"), args.runs)
+                                    "--to", str(tmp / "old.png"), "--texture", "0", "-q"), args.runs)
         rows.append(("transform (shape + colour)", f"{wall:.2f}", f"{rss:.0f}", "<= 0.3 s"))
         wall, rss = measure(facetex("transform", young[0], "-o", str(tmp / "t.jpg"), "--from", str(tmp / "young.png"),
-                                    "--to", str(tmp / "old.png"), "-q"), args.runs)
+                                    "--to", str(tmp / "old.png"), "--texture", "0", "-q"), args.runs)
         rows.append(("transform, writing .jpg", f"{wall:.2f}", f"{rss:.0f}", ""))
         wall, rss = measure(facetex("--help"), args.runs)
         rows.append(("start-up (facetex --help)", f"{wall:.2f}", f"{rss:.0f}", ""))
         # Last: a child forked from a big parent would report the parent's RSS.
-        rows.append(("transform, in-process (images in memory)", f"{in_process_transform(young[0], tmp):.3f}", "", "<= 0.3 s"))
+        rows.append(("transform, in-process (images in memory)", f"{time_transform(young[0], tmp / 'young.png', tmp / 'old.png', texture=0):.3f}", "", "<= 0.3 s"))
     table(rows, ("case (1350 x 1350)", "wall s", "peak MB", "target"))
 
 

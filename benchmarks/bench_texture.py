@@ -20,7 +20,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, faces, facetex, measure, table  # noqa: E402
+from common import all_faces, faces, facetex, measure, table, time_transform  # noqa: E402
 
 
 def pyramid_ms(runs: int = 7) -> tuple[float, float]:
@@ -37,19 +37,6 @@ def pyramid_ms(runs: int = 7) -> tuple[float, float]:
         wavelet.collapse(wavelet.build(img[:, :, 1]))
         grey.append(time.perf_counter() - t0)
     return 1000 * statistics.median(times), 1000 * statistics.median(grey)
-
-
-def in_process_transform(subject: str, tmp: Path, runs: int = 5) -> float:
-    from facetex.face import read_face
-    from facetex.transform import transform
-
-    s, p1, p2 = (read_face(p, load=True) for p in (subject, tmp / "young.png", tmp / "old.png"))
-    times = []
-    for _ in range(runs):
-        t0 = time.perf_counter()
-        transform(s, p1, p2, texture=1.0)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
 
 
 def main() -> None:
@@ -74,7 +61,7 @@ def main() -> None:
         rgb, grey = pyramid_ms()
         rows.append(("pyramid build + collapse, RGB float32", f"{rgb / 1000:.3f}", "", "<= 0.150 s"))
         rows.append(("pyramid build + collapse, one channel", f"{grey / 1000:.3f}", "", ""))
-        rows.append(("textured transform, in-process", f"{in_process_transform(young[0], tmp):.3f}", "", "<= 0.5 s"))
+        rows.append(("textured transform, in-process", f"{time_transform(young[0], tmp / 'young.png', tmp / 'old.png', texture=1.0):.3f}", "", "<= 0.5 s"))
     table(rows, ("case (1350 x 1350)", "wall s", "peak MB", "target"))
 
 

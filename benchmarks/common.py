@@ -53,3 +53,17 @@ def table(rows: list[tuple], header: tuple) -> None:
     print(line.format(*("-" * w for w in widths)))
     for r in rows:
         print(line.format(*r))
+
+
+def time_transform(subject: str, source: Path, destination: Path, runs: int = 5, **amounts) -> float:
+    """Median seconds of ``facetex.transform`` alone (inputs decoded beforehand)."""
+    from facetex.face import read_face
+    from facetex.transform import transform
+
+    s, p1, p2 = (read_face(p, load=True) for p in (subject, source, destination))
+    times = []
+    for _ in range(runs):
+        t0 = time.perf_counter()
+        transform(s, p1, p2, **amounts)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)

@@ -141,7 +141,7 @@ def build(image: np.ndarray, levels: int | None = None) -> Pyramid:
 def _build_planes(planes: np.ndarray, levels: int, squeeze: bool) -> Pyramid:
     """Build every plane of ``(c, h, w)`` into preallocated planar subbands, in parallel."""
     c, h, w = planes.shape
-    bands, shapes = [], []
+    bands = []
     for _ in range(levels):
         bands.append((np.empty((c, h, w), planes.dtype), np.empty((c, h, w), planes.dtype)))
         h, w = (h + 1) // 2, (w + 1) // 2

@@ -1,6 +1,5 @@
 """The command line, end to end: outputs, and one-line errors for user mistakes."""
 
-import cv2
 import numpy as np
 import pytest
 

@@ -1,6 +1,5 @@
 import cv2
 import numpy as np
-import pytest
 
 from conftest import grid_points
 from facetex.face import Face
