@@ -22,8 +22,8 @@ EXAMPLES = {
   facetex average --texture faces/*.jpg -o young_textured.png
   facetex average --texture --texture-mask none faces/*.jpg -o young_textured_everywhere.png
 
-Each FACE is an image with its template beside it (same stem, .tem).
-Writes OUT.png and OUT.tem.""",
+Each FACE is an image with its template beside it (same stem, .tem), or a
+folder of them. Writes OUT.png and OUT.tem.""",
     "transform": """examples:
   facetex transform me.jpg -o me_older.png --from young.png --to old.png
   facetex transform me.jpg -o me_older_shape.png --from young.png --to old.png --colour 0
@@ -68,11 +68,30 @@ Needs no data: uses the prototypes shipped with facetex.""",
 }
 
 
+IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp"}
+
+
+def _expand(paths: list[str], with_template: bool = False) -> list[str]:
+    """Paths as given, with each folder replaced by its images (sorted; with a .tem beside, if asked)."""
+    out = []
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
+                           and not q.name.startswith(".") and (not with_template or q.with_suffix(".tem").exists()))
+            if not found:
+                raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images", p)
+            out += [str(q) for q in found]
+        else:
+            out.append(str(p))
+    return out
+
+
 def _faces_from_args(paths: list[str], skip_bad: bool):
     """Read every FACE's template (pixels stay on disk); one line per bad face."""
     from .face import read_face
 
     faces, bad = [], []
+    paths = _expand(paths, with_template=True)
     for p in paths:
         try:
             faces.append(read_face(p))
@@ -113,7 +132,7 @@ def cmd_average(args) -> int:
     from .prototype import average
 
     faces = _faces_from_args(args.faces, args.skip_bad)
-    out_img, out_tem = _output_paths(args.output, [Path(f) for f in args.faces])
+    out_img, out_tem = _output_paths(args.output, [f.path for f in faces])
     t0 = time.perf_counter()
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
                     texture_mask=_mask(args.texture_mask), channels=args.channels,
@@ -150,7 +169,7 @@ def cmd_texture_plot(args) -> int:
     proto = read_face(args.prototype, load=True)
     members = _faces_from_args(args.faces, args.skip_bad)
     out = Path(args.output)
-    _output_paths(args.output, [Path(args.prototype)] + [Path(f) for f in args.faces])
+    _output_paths(args.output, [Path(args.prototype)] + [f.path for f in members])
     members_mean, proto_mean = texture_profile(proto, members, channels=args.channels)
     write_image(out, texture_plot(members_mean, proto_mean))
     rows = ["level,orientation,members_mean,prototype,ratio"]
@@ -220,7 +239,8 @@ def cmd_delineate(args) -> int:
             raise FacetexError("--pupils takes x1,y1,x2,y2 (image-left pupil first)") from None
         pupils = [[v[0], v[1]], [v[2], v[3]]]
     failed = 0
-    for path in track(args.images, len(args.images), "delineate", True):
+    images = _expand(args.images)
+    for path in track(images, len(images), "delineate", True):
         path = Path(path)
         tem = out / f"{path.stem}.tem"
         try:
@@ -241,7 +261,7 @@ def cmd_delineate(args) -> int:
             failed += 1
             print(f"facetex: error: {exc}", file=sys.stderr)
     if failed:
-        raise FacetexError(f"{failed} of {len(args.images)} images not delineated")
+        raise FacetexError(f"{failed} of {len(images)} images not delineated")
     return 0
 
 

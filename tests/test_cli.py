@@ -40,6 +40,17 @@ def test_average_writes_image_and_template(faces, tmp_path, capsys):
     assert "averaged 4 faces" in out
 
 
+def test_a_folder_stands_for_its_delineated_images(faces, tmp_path, capsys):
+    (tmp_path / "notes.txt").write_text("not an image")
+    write_image(tmp_path / "undelineated.png", np.zeros((60, 80, 3), np.float32))  # no .tem: left out
+    code, out, err = run(capsys, "average", tmp_path, "-o", tmp_path / "out" / "p.png")
+    assert code == 0, err
+    assert "averaged 4 faces" in out
+    (tmp_path / "empty").mkdir()
+    code, _, err = run(capsys, "average", tmp_path / "empty", "-o", tmp_path / "x.png")
+    _one_line_error(code, err, "empty", "folder holds no delineated images")
+
+
 def test_transform_writes_image_and_template(faces, tmp_path, capsys):
     code, _, err = run(capsys, "transform", faces[0], "-o", tmp_path / "t.png",
                        "--from", faces[1], "--to", faces[2], "--shape", "0.5", "--colour", "0")
