@@ -57,14 +57,13 @@ def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarr
     model = model or load_model()
     pyr = grey_pyramid(image)
     if pupils is not None:
-        poses = [pose_from_pupils(model, pupils)]
+        pose = pose_from_pupils(model, pupils)
     else:
         dets = detect_faces(image)
         if not dets:
             raise FacetexError("no face found")
-        d = dets[0]
-        poses = [initial_pose(model, d.centre, d.width, d.angle)]
-    points, _ = search(model, image, poses[0], pyramid=pyr)
+        pose = initial_pose(model, dets[0].centre, dets[0].width, dets[0].angle)
+    points, _ = search(model, image, pose, pyramid=pyr)
     return model.layout.template(points)
 
 

@@ -13,6 +13,7 @@ returned in the original image's pixels.
 from __future__ import annotations
 
 import math
+import threading
 from dataclasses import dataclass
 
 import cv2
@@ -20,7 +21,7 @@ import numpy as np
 
 DETECT_SIZE = 480
 ROTATIONS = (25.0, -25.0)
-_CACHE: dict = {}
+_LOCAL = threading.local()  # one set of cascades per thread: detection runs in worker threads
 
 
 @dataclass
@@ -40,12 +41,13 @@ class Detection:
 
 
 def _cascade(name: str) -> cv2.CascadeClassifier:
-    if name not in _CACHE:
+    cache = _LOCAL.__dict__.setdefault("cascades", {})
+    if name not in cache:
         c = cv2.CascadeClassifier(cv2.data.haarcascades + name)
         if c.empty():
             raise RuntimeError(f"OpenCV's {name} is missing from this installation")
-        _CACHE[name] = c
-    return _CACHE[name]
+        cache[name] = c
+    return cache[name]
 
 
 def _to_grey_u8(image: np.ndarray) -> np.ndarray:

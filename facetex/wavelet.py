@@ -52,7 +52,7 @@ BORDER = cv2.BORDER_REFLECT_101
 
 #: Sample phase: the low-pass keeps (and the synthesis re-inserts) samples at
 #: indices ``PHASE::2``; 0 is the one that reconstructs exactly with L1/K1 at
-#: even outputs (the tests flip it as a negative control).
+#: even outputs. Only the tests change it (a negative control, on even sizes).
 PHASE = 0
 
 #: Default pyramid depth: every level at least this many pixels on its short side.
