@@ -88,7 +88,11 @@ def encode_image(image: np.ndarray, ext: str) -> bytes:
         img8 = np.ascontiguousarray(img8[:, :, ::-1])
     params: list[int] = []
     if ext == ".png":
-        params = [cv2.IMWRITE_PNG_COMPRESSION, 1]  # fast; the files are a little larger
+        # zlib level 1 and the "up" row filter: on a 1350 x 1350 face 85 ms and
+        # 1.9 MB, against 139 ms and 1.9 MB for libpng's adaptive filters.
+        params = [cv2.IMWRITE_PNG_COMPRESSION, 1]
+        if hasattr(cv2, "IMWRITE_PNG_FILTER"):  # OpenCV >= 4.10
+            params += [cv2.IMWRITE_PNG_FILTER, cv2.IMWRITE_PNG_FILTER_UP]
     elif ext in (".jpg", ".jpeg"):
         params = [cv2.IMWRITE_JPEG_QUALITY, 95]
     ok, buf = cv2.imencode(ext, img8, params)
