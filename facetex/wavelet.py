@@ -164,8 +164,8 @@ def _build_planes(planes: np.ndarray, levels: int, squeeze: bool) -> Pyramid:
 
 def collapse(pyramid: Pyramid) -> np.ndarray:
     """Reconstruct the image from a :class:`Pyramid` (exact inverse of :func:`build`)."""
-    if pyramid.residual.ndim == 2:
-        return _collapse_plane(pyramid.bands, pyramid.residual)
+    if pyramid.residual.ndim == 2:  # one plane: use the cores within each level instead
+        return _collapse_plane(pyramid.bands, pyramid.residual, threads=True)
     c = pyramid.residual.shape[0]
     h, w = pyramid.bands[0][0].shape[1:]
     out = np.empty((h, w, c), pyramid.residual.dtype)
@@ -178,14 +178,25 @@ def collapse(pyramid: Pyramid) -> np.ndarray:
     return out
 
 
-def _collapse_plane(bands, low: np.ndarray) -> np.ndarray:
+def _collapse_plane(bands, low: np.ndarray, threads: bool = False) -> np.ndarray:
     for gx, gy in reversed(bands):
         gx, gy = np.ascontiguousarray(gx), np.ascontiguousarray(gy)
-        up = np.zeros_like(gx)
-        up[PHASE::2, PHASE::2] = low[: (up.shape[0] - PHASE + 1) // 2, : (up.shape[1] - PHASE + 1) // 2]
-        out = _filter(up, F, F)
-        out += _interleaved(_interleaved(gx, L1, L2, axis=1), K1, K2, axis=0)
-        out += _interleaved(_interleaved(gy, L1, L2, axis=0), K1, K2, axis=1)
+
+        def expand(low=low, gx=gx):
+            up = np.zeros_like(gx)
+            up[PHASE::2, PHASE::2] = low[: (up.shape[0] - PHASE + 1) // 2, : (up.shape[1] - PHASE + 1) // 2]
+            return _filter(up, F, F)
+
+        along_x = lambda gx=gx: _interleaved(_interleaved(gx, L1, L2, axis=1), K1, K2, axis=0)  # noqa: E731
+        along_y = lambda gy=gy: _interleaved(_interleaved(gy, L1, L2, axis=0), K1, K2, axis=1)  # noqa: E731
+        if threads and gx.size > 65536:  # the three terms of a level are independent
+            out, rx, ry = imap(lambda f: f(), [expand, along_x, along_y])
+            out += rx
+            out += ry
+        else:  # accumulate as we go: fewer full-size temporaries alive at once
+            out = expand()
+            out += along_x()
+            out += along_y()
         low = out
     return low
 
