@@ -170,7 +170,7 @@ def cmd_texture_plot(args) -> int:
     members = _faces_from_args(args.faces, args.skip_bad)
     out = Path(args.output)
     _output_paths(args.output, [Path(args.prototype)] + [f.path for f in members])
-    members_mean, proto_mean = texture_profile(proto, members, channels=args.channels)
+    members_mean, proto_mean = texture_profile(proto, members, channels=args.channels, progress=True)
     write_image(out, texture_plot(members_mean, proto_mean))
     rows = ["level,orientation,members_mean,prototype,ratio"]
     for k in range(len(proto_mean)):

@@ -291,7 +291,8 @@ def inside_face(template: Template, shape: tuple[int, int]) -> np.ndarray:
     return (face_mask(template, shape) > 0.99).astype(np.float32)
 
 
-def texture_profile(prototype, members, channels: str = "luminance") -> tuple[np.ndarray, np.ndarray]:
+def texture_profile(prototype, members, channels: str = "luminance",
+                    progress: bool = False) -> tuple[np.ndarray, np.ndarray]:
     """Mean smoothed magnitude inside the face per level and orientation, prototype vs members.
 
     ``prototype`` and ``members`` are :class:`~facetex.face.Face` objects; each
@@ -310,6 +311,8 @@ def texture_profile(prototype, members, channels: str = "luminance") -> tuple[np
         warped = mesh.warp(face.pixels(), face.points)
         return mean_in_mask(smoothed_magnitudes(texture_signal(warped, channels), levels), mask)
 
-    members_mean = np.mean(list(imap(member, members)), axis=0)
+    from .progress import track
+
+    members_mean = np.mean(list(track(imap(member, members), len(members), "texture", progress)), axis=0)
     proto = mean_in_mask(smoothed_magnitudes(texture_signal(prototype.pixels(), channels), levels), mask)
     return members_mean, proto

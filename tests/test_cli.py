@@ -51,6 +51,18 @@ def test_a_folder_stands_for_its_delineated_images(faces, tmp_path, capsys):
     _one_line_error(code, err, "empty", "folder holds no delineated images")
 
 
+def test_texture_plot_writes_chart_and_numbers(faces, tmp_path, capsys):
+    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "p.png")
+    assert code == 0, err
+    code, out, err = run(capsys, "texture-plot", tmp_path / "p.png", *faces, "-o", tmp_path / "plot.png")
+    assert code == 0, err
+    rows = (tmp_path / "plot.csv").read_text().splitlines()
+    assert rows[0] == "level,orientation,members_mean,prototype,ratio"
+    ratios = [float(r.split(",")[4]) for r in rows[1:]]
+    assert len(ratios) >= 2 and all(0 < r < 1.2 for r in ratios)  # a plain blend: no more texture than its members
+    assert read_image(tmp_path / "plot.png").shape[2] == 3
+
+
 def test_transform_writes_image_and_template(faces, tmp_path, capsys):
     code, _, err = run(capsys, "transform", faces[0], "-o", tmp_path / "t.png",
                        "--from", faces[1], "--to", faces[2], "--shape", "0.5", "--colour", "0")
@@ -142,7 +154,7 @@ def test_bad_option_is_a_usage_error(capsys):
 
 
 def test_help_has_examples(capsys):
-    for cmd in ("average", "transform", "demo"):
+    for cmd in ("average", "transform", "texture-plot", "train-asm", "delineate", "eval-asm", "demo"):
         with pytest.raises(SystemExit):
             main([cmd, "--help"])
         assert "examples:" in capsys.readouterr().out
@@ -176,3 +188,35 @@ def test_demo_runs_without_data(tmp_path, capsys):
     fine = lambda im: smoothed_magnitudes(luminance(im[proto_face]), 2)[0][0].mean()
     for name in ("young", "old"):
         assert fine(shipped_prototype(f"{name}_textured").image) > 1.5 * fine(shipped_prototype(name).image)
+
+
+def test_delineate_keeps_going_past_an_image_without_a_face(tmp_path, capsys):
+    from skimage import data
+    write_image(tmp_path / "astronaut.png", data.astronaut())
+    write_image(tmp_path / "wall.png", np.full((200, 300, 3), 0.6, np.float32))
+    code, out, err = run(capsys, "delineate", tmp_path / "wall.png", tmp_path / "astronaut.png",
+                         "-o", tmp_path / "tems", "--show")
+    assert code == 1
+    assert "wall.png: no face found" in err and "1 of 2 images not delineated" in err and "Traceback" not in err
+    tem = read_tem(tmp_path / "tems" / "astronaut.tem")
+    assert tem.n_points == 189 and (tmp_path / "tems" / "astronaut_overlay.png").exists()
+    # an existing .tem is kept unless --overwrite
+    (tmp_path / "tems" / "astronaut.tem").write_text("keep me")
+    code, _, err = run(capsys, "delineate", tmp_path / "astronaut.png", "-o", tmp_path / "tems")
+    assert code == 1 and "--overwrite" in err and (tmp_path / "tems" / "astronaut.tem").read_text() == "keep me"
+    code, _, _ = run(capsys, "delineate", tmp_path / "astronaut.png", "-o", tmp_path / "tems", "--overwrite")
+    assert code == 0 and read_tem(tmp_path / "tems" / "astronaut.tem").n_points == 189
+
+
+def test_train_then_evaluate_from_the_command_line(london, tmp_path, capsys):
+    files = sorted(london.glob("*_03.jpg"))
+    code, out, err = run(capsys, "train-asm", *files[:10], "-o", tmp_path / "m.npz", "--points", "179")
+    assert code == 0, err
+    import asm
+    model = asm.load_model(tmp_path / "m.npz")
+    assert model.layout.n_points == 179 and model.training["faces"] == 10
+    code, out, err = run(capsys, "eval-asm", "--model", tmp_path / "m.npz", *files[10:13])
+    assert code == 0, err
+    summary = [ln for ln in out.splitlines() if ln.startswith("mean NME")]
+    assert summary and float(summary[0].split()[2]) < 0.10
+    assert "outline" in out and "eyes" in out
