@@ -9,7 +9,6 @@ command, peak memory <= 800 MB and flat in N; a textured transform <= 0.5 s.
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import sys
 import tempfile
@@ -20,7 +19,7 @@ import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, faces, facetex, measure, table, time_transform  # noqa: E402
+from common import all_faces, facetex, measure, runs_argument, table, time_transform, young_and_old  # noqa: E402
 
 
 def pyramid_ms(runs: int = 7) -> tuple[float, float]:
@@ -40,22 +39,19 @@ def pyramid_ms(runs: int = 7) -> tuple[float, float]:
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--runs", type=int, default=3)
-    args = ap.parse_args()
-    young = faces(lambda a: a <= 22)
-    old = faces(lambda a: a >= 35)
+    runs = runs_argument(__doc__)
+    young, old = young_and_old()
     rows = []
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         for label, members, out, target in [
                 ("textured average, 23 faces", young, "young.png", "<= 2.5 s, <= 800 MB"),
                 ("textured average, 102 faces", all_faces(), "all.png", "<= 800 MB (flat in N)")]:
-            wall, rss = measure(facetex("average", "--texture", *members, "-o", str(tmp / out), "-q"), args.runs)
+            wall, rss = measure(facetex("average", "--texture", *members, "-o", str(tmp / out), "-q"), runs)
             rows.append((label, f"{wall:.2f}", f"{rss:.0f}", target))
         measure(facetex("average", "--texture", *old, "-o", str(tmp / "old.png"), "-q"), 1)
         wall, rss = measure(facetex("transform", young[0], "-o", str(tmp / "t.png"), "--from", str(tmp / "young.png"),
-                                    "--to", str(tmp / "old.png"), "--texture", "1", "-q"), args.runs)
+                                    "--to", str(tmp / "old.png"), "--texture", "1", "-q"), runs)
         rows.append(("textured transform (whole command)", f"{wall:.2f}", f"{rss:.0f}", ""))
         # In-process figures last (a child forked from a big parent reports its RSS).
         rgb, grey = pyramid_ms()

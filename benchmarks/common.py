@@ -24,6 +24,20 @@ def faces(pred=lambda age: True) -> list[str]:
     return [str(DATA / f"{i}_03.jpg") for i in sorted(a) if pred(a[i])]
 
 
+def young_and_old() -> tuple[list[str], list[str]]:
+    """The London faces aged <= 22 and >= 35 (the paper's kind of age groups)."""
+    return faces(lambda age: age <= 22), faces(lambda age: age >= 35)
+
+
+def runs_argument(doc: str | None = None) -> int:
+    """The ``--runs`` option every benchmark script takes."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description=doc)
+    ap.add_argument("--runs", type=int, default=3, help="runs per whole-command measurement (median)")
+    return ap.parse_args().runs
+
+
 def all_faces() -> list[str]:
     return [str(p) for p in sorted(DATA.glob("*_03.jpg"))]
 
