@@ -100,7 +100,7 @@ def _faces_from_args(paths: list[str], skip_bad: bool):
     for msg in bad:
         print(f"facetex: {'skipped' if skip_bad else 'error'}: {msg}", file=sys.stderr)
     if bad and not skip_bad:
-        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to average the rest)")
+        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
     return faces
 
 
@@ -120,15 +120,10 @@ def _output_paths(out: str, inputs: list[Path]) -> tuple[Path, Path]:
     return img, tem
 
 
-def _save(face, img_path: Path, tem_path: Path) -> None:
-    from .face import write_face
-
-    write_face(img_path, face)
-
-
 # --------------------------------------------------------------------------- commands
 
 def cmd_average(args) -> int:
+    from .face import write_face
     from .prototype import average
 
     faces = _faces_from_args(args.faces, args.skip_bad)
@@ -137,25 +132,25 @@ def cmd_average(args) -> int:
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
                     texture_mask=_mask(args.texture_mask), channels=args.channels,
                     densify_lines=args.densify, workers=args.workers, progress=True)
-    _save(proto, out_img, out_tem)
+    write_face(out_img, proto)
     _report(args, f"averaged {len(faces)} faces into {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
 
 
 def cmd_transform(args) -> int:
-    from .face import read_face
+    from .face import read_face, write_face
     from .transform import transform
 
-    subject, src, dst = (read_face(p) for p in (args.subject, args.source, args.destination))
-    out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
-    t0 = time.perf_counter()
     for name in ("shape", "colour", "texture"):
         if not math.isfinite(getattr(args, name)):
             raise FacetexError(f"--{name} must be a finite number")
+    subject, src, dst = (read_face(p) for p in (args.subject, args.source, args.destination))
+    out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
+    t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
                        texture_mode=args.texture_mode, texture_mask=_mask(args.texture_mask),
                        channels=args.channels, densify_lines=args.densify)
-    _save(result, out_img, out_tem)
+    write_face(out_img, result)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
 
