@@ -115,14 +115,10 @@ def face_mask(template: Template, shape: tuple[int, int], feather: float | None 
     return mask
 
 
-def _level_masks(mask: np.ndarray | None, pyramid: wavelet.Pyramid) -> list:
-    if mask is None:
-        return [None] * pyramid.levels
-    out = []
-    for gx, _ in pyramid.bands:
-        h, w = gx.shape[-2:]
-        out.append(cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA) if (h, w) != mask.shape else mask)
-    return out
+def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
+    """``mask`` resampled (area average) to a subband's ``(h, w)``."""
+    h, w = shape[-2:]
+    return mask if (h, w) == mask.shape else cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA)
 
 
 def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
@@ -166,9 +162,9 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         band, t, m = job
         band *= gain(wavelet.smoothed_magnitude(band), t, m if band.ndim == 2 or m is None else m[None])
 
+    masks = [None if mask is None else _mask_at(mask, tx.shape) for tx, _ in target]  # same every pass
     for _ in range(passes):
         pyr = wavelet.build(signal, levels)
-        masks = _level_masks(mask, pyr)
         jobs = [(band, t, m) for (gx, gy), (tx, ty), m in zip(pyr.bands, target, masks)
                 for band, t in ((gx, tx), (gy, ty))]
         for _ in imap(rescale, jobs):  # the subbands are independent
@@ -259,8 +255,7 @@ def mean_in_mask(sigmas: Sigmas, mask: np.ndarray | None) -> np.ndarray:
             if mask is None:
                 out[k, o] = float(s2.mean())
             else:
-                h, w = s2.shape
-                m = cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA) if (h, w) != mask.shape else mask
+                m = _mask_at(mask, s2.shape)
                 out[k, o] = float((s2 * m).sum() / max(m.sum(), 1e-12))
     return out
 

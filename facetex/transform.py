@@ -93,12 +93,14 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     def into_new_shape(face: Face) -> np.ndarray:
         return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
 
-    if colour == 0 and texture == 0:
-        c_s = into_new_shape(subject)
-        out = c_s
-    else:  # decode and warp the three images in parallel
-        c_s, c_p2, c_p1 = imap(into_new_shape, [subject, destination, source])
-        out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
+    # Warp only what the amounts use (decoding and warping run in parallel).
+    need_p2 = colour != 0 or texture != 0
+    need_p1 = colour != 0 or (texture != 0 and texture_mode == "relative")
+    jobs = [subject] + [destination] * need_p2 + [source] * need_p1
+    c_s, *rest = imap(into_new_shape, jobs)
+    c_p2 = rest.pop(0) if need_p2 else None
+    c_p1 = rest.pop(0) if need_p1 else None
+    out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
     template = subject.template.with_points(new)
     if texture != 0:
         out = transform_texture(out, c_s, c_p1, c_p2, template, amount=texture, mode=texture_mode,
@@ -113,7 +115,8 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
 
     ``image`` is the shape-and-colour result; ``subject``, ``source`` and
     ``destination`` are the subject and the two prototypes warped into the
-    same shape (float32 RGB ``(h, w, 3)``); ``template`` is the new shape
+    same shape (float32 RGB ``(h, w, 3)``; ``source`` is unused, and may be
+    None, in absolute mode); ``template`` is the new shape
     (``(x, y)`` pixels), used for the face mask.
 
     The targets start from the *subject's own* smoothed magnitudes
