@@ -19,7 +19,7 @@ from facetex.layout import Layout
 
 from .appearance import ProfileModel
 from .descriptors import RegressionModel
-from .shape_model import ShapeModel
+from .shape_model import LIMIT, VARIANCE_KEPT, ShapeModel
 
 FORMAT = "facetex-asm-1"
 
@@ -46,8 +46,8 @@ class Settings:
     search: int = 6
     search_2d: int = 3
     iterations: tuple = (2, 2, 1)  # per level, coarsest first
-    variance_kept: float = 0.95
-    limit: float = 2.0
+    variance_kept: float = VARIANCE_KEPT
+    limit: float = LIMIT
     mirror: bool = True
     cell: float = 8.0
     perturbations: int = 6

@@ -14,10 +14,10 @@ import numpy as np
 
 from facetex import align
 
-#: Default fraction of the shape variance kept by the modes.
-VARIANCE_KEPT = 0.98
+#: Default fraction of the shape variance kept by the modes (asm.Settings uses these).
+VARIANCE_KEPT = 0.95
 #: Default bound on each parameter: |b_i| <= LIMIT * sqrt(lambda_i).
-LIMIT = 3.0
+LIMIT = 2.0
 
 
 @dataclass

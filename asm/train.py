@@ -22,7 +22,8 @@ import numpy as np
 from facetex import align
 from facetex.errors import FacetexError
 from facetex.face import Face
-from facetex.layout import Layout, layout_for
+from facetex.layout import Layout
+from facetex.mirror import mirror_points
 from facetex.parallel import imap
 from facetex.progress import track
 
@@ -34,24 +35,15 @@ from .model import ASMModel, Settings
 from .shape_model import train_shape_model
 
 
-def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
-    """Points of the left-right mirror image (of an image ``width`` px wide), renumbered by the layout's pairs."""
-    pts = np.array(points, dtype=np.float64)
-    pts[:, 0] = (width - 1) - pts[:, 0]
-    return pts[layout.mirror_permutation()]
-
-
-def mirror_face(image: np.ndarray, points: np.ndarray, layout: Layout) -> tuple[np.ndarray, np.ndarray]:
-    """The left-right mirror image of a face and its points (see :func:`mirror_points`)."""
-    return np.ascontiguousarray(image[:, ::-1]), mirror_points(points, image.shape[1], layout)
-
-
 def _layout_for_faces(faces: Sequence[Face], layout: Layout | None) -> Layout:
     n = faces[0].template.n_points
+    layout = layout or faces[0].layout
     if layout is None:
-        layout = layout_for(n) or Layout("custom", n, faces[0].template.lines)
+        raise FacetexError(f"training needs the template's layout, and no layout with {n} points is known "
+                           "(give one with --layout FILE.json)", faces[0].path)
     if layout.n_points != n:
         raise FacetexError(f"the layout {layout.name} has {layout.n_points} points but the faces have {n}")
+    layout.require_pupils()
     return layout
 
 
@@ -64,8 +56,8 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     faces : sequence of Face
         Images with templates of one layout (``(x, y)`` pixels).
     layout : Layout, optional
-        The template definition (default: the shipped layout with that many
-        points, or the faces' own lines without mirror pairs).
+        The template definition (default: the faces' own layout). It must
+        name the pupils; without mirror pairs there is no mirror augmentation.
     settings : Settings, optional
     """
     t0 = time.perf_counter()
@@ -95,7 +87,7 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         img = face.pixels()
         samples = [(img, face.points)]
         if mirror:
-            samples.append(mirror_face(img, face.points, layout))
+            samples.append((np.ascontiguousarray(img[:, ::-1]), mirror_points(face.points, img.shape[1], layout)))
         out = []
         for image, pts in samples:
             pyr = grey_pyramid(image)

@@ -29,6 +29,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from common import ages, DATA, table  # noqa: E402
 from facetex.face import read_face  # noqa: E402
+from facetex.options import TextureOptions  # noqa: E402
 from facetex.prototype import average  # noqa: E402
 from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes  # noqa: E402
 from facetex.transform import transform  # noqa: E402
@@ -51,7 +52,7 @@ def main() -> None:
     rows = {m: [] for m in ("absolute", "relative")}
     for s in subjects:
         base = transform(s, young, old, texture=0)
-        mask = (face_mask(base.template, base.image.shape[:2]) > 0.99).astype(np.float32)
+        mask = (face_mask(base.template, base.image.shape[:2], base.layout) > 0.99).astype(np.float32)
         sig = lambda img: smoothed_magnitudes(luminance(img), 5)
         before = sig(mesh_warp(base, s))
         mesh = Mesh(base.template.points, base.image.shape[:2])  # prototypes in the new shape
@@ -60,7 +61,7 @@ def main() -> None:
         m_before = mean_in_mask(before, mask)[:3]
         m_old, m_young = mean_in_mask(sig(old_here), mask)[:3], mean_in_mask(sig(young_here), mask)[:3]
         for mode in rows:
-            res = transform(s, young, old, texture=1.0, texture_mode=mode)
+            res = transform(s, young, old, texture=1.0, texture_options=TextureOptions(mode=mode))
             after = sig(res.image)
             m_after = mean_in_mask(after, mask)[:3]
             progress = np.log(m_after / m_before) / np.log(m_old / m_young)

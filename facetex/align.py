@@ -71,7 +71,7 @@ def centroid_size(points: np.ndarray) -> float:
     return float(np.sqrt(((p - p.mean(axis=0)) ** 2).sum(axis=1).mean()))
 
 
-def two_point_fit(src: np.ndarray, dst: np.ndarray, pair: tuple[int, int] = (0, 1)) -> Similarity:
+def two_point_fit(src: np.ndarray, dst: np.ndarray, pair: tuple[int, int]) -> Similarity:
     """The similarity that maps points ``pair`` of ``src`` exactly onto those of ``dst``."""
     i, j = pair
     return similarity_fit(np.asarray(src)[[i, j]], np.asarray(dst)[[i, j]])
@@ -146,18 +146,20 @@ def frame_like_members(mean: np.ndarray, shapes: np.ndarray) -> np.ndarray:
     return base @ R.T * size + centre
 
 
-def mean_shape(shapes: np.ndarray, align: str = "procrustes", pair: tuple[int, int] = (0, 1)) -> np.ndarray:
+def mean_shape(shapes: np.ndarray, align: str = "procrustes", pair: tuple[int, int] | None = None) -> np.ndarray:
     """The prototype shape (eq. 1) of ``(N, n, 2)`` shapes, ``(x, y)`` pixels.
 
     align : ``"procrustes"`` (generalised Procrustes mean, order-free framing),
-        ``"two-point"`` (each shape moved so its points ``pair``, the pupils,
-        land on the members' mean pupil positions, then averaged), or
-        ``"none"`` (plain mean of the coordinates).
+        ``"two-point"`` (each shape moved so its points ``pair``, the pupils
+        of the layout, land on the members' mean positions of those points,
+        then averaged), or ``"none"`` (plain mean of the coordinates).
     """
     shapes = np.asarray(shapes, dtype=np.float64)
     if align == "procrustes":
         return procrustes(shapes)
     if align == "two-point":
+        if pair is None:
+            raise ValueError("two-point alignment needs the pair of points to align (the pupils)")
         target = shapes[:, list(pair)].mean(axis=0)
         ref = np.zeros_like(shapes[0])
         ref[list(pair)] = target

@@ -8,12 +8,12 @@ traceback.
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import time
 from pathlib import Path
 
 from .errors import FacetexError
+from .options import TextureOptions, WarpOptions, add_arguments, check_amount, from_arguments
 
 EXAMPLES = {
     "average": """examples:
@@ -43,7 +43,7 @@ prototype sits well below its members at the fine levels; a textured one
 should match them. The numbers go to PLOT.csv beside the chart.""",
     "train-asm": """examples:
   facetex train-asm london/*.jpg -o my_model.npz
-  facetex train-asm london/*.jpg -o classic179.npz --points 179 --appearance profile
+  facetex train-asm london/*.jpg -o classic179.npz --layout frl_179 --appearance profile
 
 Learns a shape model and local appearance models from delineated faces
 (their .tem beside them); 80 faces take about 20 s.""",
@@ -58,8 +58,8 @@ others continue; the exit code is non-zero if any failed.""",
     "eval-asm": """examples:
   facetex eval-asm --model my_model.npz test/*.jpg
 
-NME = mean point error / inter-pupil distance (points 0 and 1); a face fails
-when its NME exceeds 0.10.""",
+NME = mean point error / inter-pupil distance (the layout's pupils); a face
+fails when its NME exceeds 0.10.""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -68,56 +68,18 @@ Needs no data: uses the prototypes shipped with facetex.""",
 }
 
 
-IMAGE_SUFFIXES = {".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp"}
-
-
-def _expand(paths: list[str], with_template: bool = False) -> list[str]:
-    """Paths as given, with each folder replaced by its images (sorted; with a .tem beside, if asked)."""
-    out = []
-    for p in map(Path, paths):
-        if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
-                           and not q.name.startswith(".") and (not with_template or q.with_suffix(".tem").exists()))
-            if not found:
-                raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images", p)
-            out += [str(q) for q in found]
-        else:
-            out.append(str(p))
-    return out
-
-
-def _faces_from_args(paths: list[str], skip_bad: bool):
+def _faces_from_args(paths: list[str], skip_bad: bool, layout=None):
     """Read every FACE's template (pixels stay on disk); one line per bad face."""
-    from .face import read_face
+    from .batch import read_faces
 
-    faces, bad = [], []
-    paths = _expand(paths, with_template=True)
-    for p in paths:
-        try:
-            faces.append(read_face(p))
-        except FacetexError as exc:
-            bad.append(str(exc))
-    for msg in bad:
-        print(f"facetex: {'skipped' if skip_bad else 'error'}: {msg}", file=sys.stderr)
-    if bad and not skip_bad:
-        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
-    return faces
+    return read_faces(paths, skip_bad=skip_bad, layout=layout)
 
 
 def _output_paths(out: str, inputs: list[Path]) -> tuple[Path, Path]:
     """OUT.png and OUT.tem; refuse to overwrite an input; create the folder."""
-    from .template import tem_path_for
+    from .batch import output_pair
 
-    img = Path(out)
-    if img.suffix.lower() not in {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}:
-        raise FacetexError("output must be an image file name (.png, .jpg, .tif or .bmp)", img)
-    tem = tem_path_for(img)
-    protected = {p.resolve() for i in inputs for p in (i, tem_path_for(i))}
-    for o in (img, tem):
-        if o.resolve() in protected:
-            raise FacetexError("output would overwrite an input file", o)
-    img.parent.mkdir(parents=True, exist_ok=True)
-    return img, tem
+    return output_pair(out, inputs)
 
 
 # --------------------------------------------------------------------------- commands
@@ -126,12 +88,12 @@ def cmd_average(args) -> int:
     from .face import write_face
     from .prototype import average
 
-    faces = _faces_from_args(args.faces, args.skip_bad)
+    faces = _faces_from_args(args.faces, args.skip_bad, args.layout)
     out_img, out_tem = _output_paths(args.output, [f.path for f in faces])
     t0 = time.perf_counter()
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
-                    texture_mask=_mask(args.texture_mask), channels=args.channels,
-                    densify_lines=args.densify, workers=args.workers, progress=True)
+                    texture_options=from_arguments(TextureOptions, args),
+                    warp_options=from_arguments(WarpOptions, args), workers=args.workers, progress=True)
     write_face(out_img, proto)
     _report(args, f"averaged {len(faces)} faces into {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -142,14 +104,13 @@ def cmd_transform(args) -> int:
     from .transform import transform
 
     for name in ("shape", "colour", "texture"):
-        if not math.isfinite(getattr(args, name)):
-            raise FacetexError(f"--{name} must be a finite number")
-    subject, src, dst = (read_face(p) for p in (args.subject, args.source, args.destination))
+        check_amount(name, getattr(args, name))
+    topt, wopt = from_arguments(TextureOptions, args), from_arguments(WarpOptions, args)
+    subject, src, dst = (read_face(p, layout=args.layout) for p in (args.subject, args.source, args.destination))
     out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
     t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
-                       texture_mode=args.texture_mode, texture_mask=_mask(args.texture_mask),
-                       channels=args.channels, densify_lines=args.densify)
+                       texture_options=topt, warp_options=wopt)
     write_face(out_img, result)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -161,11 +122,11 @@ def cmd_texture_plot(args) -> int:
     from .imageio import atomic_write_bytes, write_image
     from .texture import texture_profile
 
-    proto = read_face(args.prototype, load=True)
-    members = _faces_from_args(args.faces, args.skip_bad)
+    proto = read_face(args.prototype, load=True, layout=args.layout)
+    members = _faces_from_args(args.faces, args.skip_bad, args.layout)
     out = Path(args.output)
     _output_paths(args.output, [Path(args.prototype)] + [f.path for f in members])
-    members_mean, proto_mean = texture_profile(proto, members, channels=args.channels, progress=True)
+    members_mean, proto_mean = texture_profile(proto, members, channels=args.texture_channels, progress=True)
     write_image(out, texture_plot(members_mean, proto_mean))
     rows = ["level,orientation,members_mean,prototype,ratio"]
     for k in range(len(proto_mean)):
@@ -178,32 +139,47 @@ def cmd_texture_plot(args) -> int:
 
 
 def _training_faces(args):
-    """The FACEs of a train/eval command, restricted to the layout asked for by --points."""
-    from .face import Face
+    """The FACEs of a train/eval command and the layout to train on.
+
+    ``--layout`` may name a subset of the faces' own layout (``frl_179`` of
+    189-point faces): the faces are restricted to its points, as the
+    layout's ``parent_points`` say.
+    """
     from .layout import load_layout
 
     faces = _faces_from_args(args.faces, getattr(args, "skip_bad", False))
-    points = getattr(args, "points", "all")
-    if points == "all":
+    if not getattr(args, "layout", None):
         return faces, None
-    layout = load_layout(f"frl_{points}")
-    n = faces[0].template.n_points if faces else 0
-    if n < layout.n_points:
-        raise FacetexError(f"--points {points} needs templates of at least {layout.n_points} points; "
-                           f"these have {n}", faces[0].path)
-    keep = list(range(layout.n_points))
-    faces = [Face(f.template.subset(keep), f.image, f.path, f.size) for f in faces]
-    return faces, layout
+    layout = load_layout(args.layout)
+    return [restrict_to_layout(f, layout) for f in faces], layout
+
+
+def restrict_to_layout(face, layout):
+    """``face`` with only the points of ``layout`` (its own layout or a subset of it)."""
+    from .face import Face
+
+    if face.template.n_points == layout.n_points and (face.layout is None or face.layout.name == layout.name):
+        return Face(face.template, face.image, face.path, face.size, layout)
+    if face.layout is None:
+        raise FacetexError(f"template has {face.template.n_points} points; the layout {layout.name} has "
+                           f"{layout.n_points} and is not a known subset of it", face.path)
+    try:
+        keep = layout.points_from(face.layout)
+    except FacetexError as exc:
+        raise FacetexError(exc.reason, face.path) from None
+    return Face(face.template.subset(keep), face.image, face.path, face.size, layout)
 
 
 def cmd_train_asm(args) -> int:
     import asm
 
     faces, layout = _training_faces(args)
+    from .batch import make_folder
+
     out = Path(args.output)
     if out.suffix != ".npz":
         raise FacetexError("the model file name must end in .npz", out)
-    out.parent.mkdir(parents=True, exist_ok=True)
+    make_folder(out.parent if str(out.parent) else ".")
     settings = asm.Settings(appearance=args.appearance, mirror=not args.no_mirror)
     t0 = time.perf_counter()
     model = asm.train(faces, layout=layout, settings=settings, workers=args.workers, progress=True)
@@ -222,19 +198,18 @@ def cmd_delineate(args) -> int:
     from .progress import track
     from .template import write_tem
 
+    from .batch import expand_inputs, make_folder
+
     model = asm.load_model(args.model)
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_folder(args.output)
+    from .cli_verbs import numbers
+
     pupils = None
     if args.pupils:
-        try:
-            v = [float(x) for x in args.pupils.split(",")]
-            assert len(v) == 4
-        except (ValueError, AssertionError):
-            raise FacetexError("--pupils takes x1,y1,x2,y2 (image-left pupil first)") from None
+        v = numbers(args.pupils, 4, "--pupils (x1,y1,x2,y2, image-left pupil first)")
         pupils = [[v[0], v[1]], [v[2], v[3]]]
     failed = 0
-    images = _expand(args.images)
+    images = expand_inputs(args.images)
     for path in track(images, len(images), "delineate", True):
         path = Path(path)
         tem = out / f"{path.stem}.tem"
@@ -268,16 +243,13 @@ def cmd_eval_asm(args) -> int:
 
     model = asm.load_model(args.model)
     faces, _ = _training_faces(args)
-    keep = list(range(model.layout.n_points))
+    faces = [restrict_to_layout(f, model.layout) for f in faces]
     preds, truths, failed = {}, {}, []
     for face in track(faces, len(faces), "evaluate", True):
-        truth = face.template.subset(keep).points if face.template.n_points > len(keep) else face.points
-        if len(truth) != model.layout.n_points:
-            raise FacetexError(f"template has {len(truth)} points; the model places {model.layout.n_points}",
-                               face.path)
+        image = face.pixels()  # an unreadable image is the user's problem, not a model failure
         try:
-            preds[face.name] = asm.delineate(face.pixels(), model).points
-            truths[face.name] = truth
+            preds[face.name] = asm.delineate(image, model).points
+            truths[face.name] = face.points
         except FacetexError:
             failed.append(face.name)
     report = evaluate(preds, truths, model.layout, failed)
@@ -289,23 +261,23 @@ def cmd_eval_asm(args) -> int:
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
-    out = Path(args.output)
-    out.mkdir(parents=True, exist_ok=True)
+    from .batch import make_folder
+
+    out = make_folder(args.output)
     for line in run_demo(out):
         _report(args, line)
     return 0
 
 
-def _mask(value: str):
-    return None if value == "none" else value
+def _add_texture_options(p: argparse.ArgumentParser, mode: bool = False) -> None:
+    add_arguments(p, TextureOptions, None if mode else ("mask", "channels", "passes"),
+                  aliases={"channels": ["--channels"]})
+    add_arguments(p, WarpOptions)
 
 
-def _add_texture_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--texture-mask", choices=["face", "none"], default="face",
-                   help="confine texture processing to the face (default; misaligned hair around the face "
-                        "otherwise turns into stringy ghosts) or process the whole image")
-    p.add_argument("--channels", choices=["luminance", "rgb"], default="luminance",
-                   help="signal that carries texture (default luminance: chroma untouched)")
+def _add_layout(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--layout", default=None, metavar="LAYOUT",
+                   help="template layout: frl_189, frl_179 or a layout .json (default: by point count)")
 
 
 def _report(args, line: str) -> None:
@@ -337,15 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("faces", nargs="+", metavar="FACE", help="face images, each with its .tem beside it")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="output image; OUT.tem is written beside it")
     p.add_argument("--align", choices=["procrustes", "two-point", "none"], default="procrustes",
-                   help="shape alignment before averaging (default: procrustes; two-point = pupils, points 0 and 1)")
+                   help="shape alignment before averaging (default: procrustes; two-point = the layout's pupils)")
     p.add_argument("--resize", action="store_true",
                    help="scale faces of another size to the most common size (default: refuse mixed sizes)")
     p.add_argument("--texture", action="store_true",
                    help="texture-enhanced prototype (eq. 6-8): restore the members' wrinkles and stubble")
     _add_texture_options(p)
+    _add_layout(p)
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces (reported) instead of stopping")
-    p.add_argument("--densify", type=int, default=0, metavar="K",
-                   help="extra warp correspondences per template-line segment (default 0)")
     p.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
     p.set_defaults(func=cmd_average)
 
@@ -358,27 +329,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--colour", "--color", type=float, default=1.0, metavar="B", help="colour amount (default 1)")
     p.add_argument("--texture", type=float, default=1.0, metavar="C",
                    help="texture amount (default 1, since both prototypes are given; 0 = shape and colour only)")
-    p.add_argument("--texture-mode", choices=["relative", "absolute"], default="relative",
-                   help="relative (default): the subject keeps its own texture and receives the prototypes' "
-                        "texture difference; absolute (eq. 9): the subject takes on the destination's texture")
-    _add_texture_options(p)
-    p.add_argument("--densify", type=int, default=0, metavar="K",
-                   help="extra warp correspondences per template-line segment (default 0)")
+    _add_texture_options(p, mode=True)
+    _add_layout(p)
     p.set_defaults(func=cmd_transform)
 
     p = add("texture-plot", "plot a prototype's texture against its members' (per level and orientation)")
     p.add_argument("prototype", metavar="PROTOTYPE", help="prototype image (.tem beside it)")
     p.add_argument("faces", nargs="+", metavar="FACE", help="the member faces (each with its .tem)")
     p.add_argument("-o", "--output", required=True, metavar="PLOT.png", help="the chart; PLOT.csv gets the numbers")
-    p.add_argument("--channels", choices=["luminance", "rgb"], default="luminance")
+    add_arguments(p, TextureOptions, ("channels",), aliases={"channels": ["--channels"]})
+    _add_layout(p)
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     p.set_defaults(func=cmd_texture_plot)
 
     p = add("train-asm", "train an Active Shape Model for automatic delineation")
     p.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images (each with its .tem)")
     p.add_argument("-o", "--output", required=True, metavar="MODEL.npz", help="model file to write")
-    p.add_argument("--points", choices=["179", "189", "all"], default="all",
-                   help="train on the classic 179-point subset, the 189-point layout, or all points (default)")
+    p.add_argument("--layout", default=None, metavar="LAYOUT",
+                   help="layout to train on: the faces' own (default), a subset of it such as frl_179, "
+                        "or a layout .json for the faces' point count")
     p.add_argument("--appearance", choices=["hog", "profile"], default="hog",
                    help="local appearance model: gradient-histogram regressors (default) or classic profiles")
     p.add_argument("--no-mirror", action="store_true", help="do not augment with mirror images")
@@ -399,7 +368,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images (each with its .tem)")
     p.add_argument("--model", default=None, metavar="MODEL.npz", help="model file (default: the shipped model)")
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
-    p.set_defaults(func=cmd_eval_asm, points="all")
+    p.set_defaults(func=cmd_eval_asm)
+
+    from .cli_verbs import EXAMPLES as VERB_EXAMPLES, add_verbs
+
+    def add_verb(name, help_):
+        p = sub.add_parser(name, help=help_, description=help_, epilog="examples:\n  " + VERB_EXAMPLES[
+            "symmetrise" if name == "symmetrize" else name], formatter_class=argparse.RawDescriptionHelpFormatter)
+        _add_common(p)
+        return p
+
+    add_verbs(add_verb)
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")

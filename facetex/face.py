@@ -8,6 +8,7 @@ templates until the pixels are used, one at a time.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,7 @@ import numpy as np
 
 from .errors import FacetexError
 from .imageio import read_image
+from .layout import Layout, layout_for, load_layout
 from .template import Template, read_tem, tem_path_for
 
 #: A point more than this fraction of the image size outside the image is an error.
@@ -36,18 +38,47 @@ class Face:
         The image file, read on demand when ``image`` is None.
     size : (height, width)
         The image size in pixels.
+    layout : Layout or None
+        The template's layout: the one given, else the shipped layout with
+        this many points, else None (verbs that need one say so).
     """
 
     template: Template
     image: np.ndarray | None = None
     path: Path | None = None
     size: tuple[int, int] | None = None
+    layout: Layout | None = None
 
     def __post_init__(self):
         if self.image is None and self.path is None:
             raise ValueError("a Face needs an image or a path")
         if self.image is not None:
             object.__setattr__(self, "size", tuple(self.image.shape[:2]))
+        n = self.template.n_points
+        if self.layout is None:
+            object.__setattr__(self, "layout", layout_for(n))
+        elif self.layout.n_points != n:
+            raise FacetexError(f"template has {n} points but the layout {self.layout.name} has "
+                               f"{self.layout.n_points}", self.path)
+
+    def evolve(self, template: Template | None = None, image: np.ndarray | None = None) -> "Face":
+        """A new face with this one's path and layout and the given template and/or image."""
+        changes = {"template": template or self.template}
+        if image is not None:
+            changes.update(image=image, size=None)
+        return dataclasses.replace(self, **changes)
+
+    def require_layout(self, what: str) -> Layout:
+        """The face's layout, or a :class:`FacetexError` saying that ``what`` needs one."""
+        if self.layout is None:
+            raise FacetexError(f"{what} needs the template's layout, and no layout with "
+                               f"{self.template.n_points} points is known (give one with --layout FILE.json)",
+                               self.path)
+        return self.layout
+
+    def loaded(self) -> "Face":
+        """This face with its pixels in memory (decoded once, for a face used many times)."""
+        return self if self.image is not None else dataclasses.replace(self, image=self.pixels(), size=None)
 
     def pixels(self) -> np.ndarray:
         """The image, float32 RGB ``(height, width, 3)`` in [0, 1] (read from disk if needed)."""
@@ -93,13 +124,16 @@ def check_points(template: Template, size: tuple[int, int], path: str | os.PathL
 
 
 def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None = None,
-              *, load: bool = False) -> Face:
+              *, load: bool = False, layout: Layout | str | os.PathLike | None = None) -> Face:
     """A :class:`Face` from an image file and its ``.tem`` (default: beside the image).
 
     The template is read and checked against the image size now; the pixels
     are read now only if ``load`` is true, otherwise when first needed.
+    ``layout`` (a :class:`Layout`, a shipped name or a layout file) is the
+    template's layout; by default the shipped one with that many points.
     Raises :class:`FacetexError` naming the file at fault.
     """
+    lay = None if layout is None else load_layout(layout)
     image_path = Path(image_path)
     tem_path = tem_path_for(image_path) if tem_path is None else Path(tem_path)
     if not image_path.exists():
@@ -107,13 +141,16 @@ def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None 
     if not tem_path.exists():
         raise FacetexError(f"no template beside the image (expected {tem_path.name})", image_path)
     template = read_tem(tem_path)
+    if lay is not None and lay.n_points != template.n_points:
+        raise FacetexError(f"template has {template.n_points} points but the layout {lay.name} has "
+                           f"{lay.n_points}", tem_path)
     if load:
         img = read_image(image_path)
         check_points(template, img.shape[:2], tem_path)
-        return Face(template, img, image_path)
+        return Face(template, img, image_path, layout=lay)
     size = image_size(image_path)
     check_points(template, size, tem_path)
-    return Face(template, None, image_path, size)
+    return Face(template, None, image_path, size, lay)
 
 
 def scale_points(points: np.ndarray, from_size: tuple[int, int], to_size: tuple[int, int]) -> np.ndarray:
@@ -130,10 +167,11 @@ def resized(face: Face, size: tuple[int, int]) -> Face:
 
     img = face.pixels()
     if img.shape[:2] == tuple(size):
-        return face if face.image is not None else Face(face.template, img, face.path)
-    small = cv2.resize(img, (size[1], size[0]), interpolation=cv2.INTER_AREA)
+        return face.evolve(image=img)
+    interpolation = cv2.INTER_AREA if size[0] * size[1] < img.shape[0] * img.shape[1] else cv2.INTER_LINEAR
+    small = cv2.resize(img, (size[1], size[0]), interpolation=interpolation)
     pts = scale_points(face.points, img.shape[:2], size)
-    return Face(face.template.with_points(pts), small, face.path)
+    return face.evolve(face.template.with_points(pts), small)
 
 
 def downscale(face: Face, longest: int) -> Face:
@@ -156,9 +194,15 @@ def check_compatible(faces, what: str = "faces") -> None:
 
 
 def write_face(image_path: str | os.PathLike, face: Face) -> None:
-    """Write ``face`` as an image and its ``.tem`` beside it (same stem), both atomically."""
-    from .imageio import write_image
-    from .template import write_tem
+    """Write ``face`` as an image and its ``.tem`` beside it (same stem), as one unit.
 
-    write_image(image_path, face.pixels())
-    write_tem(tem_path_for(image_path), face.template)
+    Both files appear together or not at all (:func:`~facetex.imageio.atomic_write_files`).
+    """
+    from .imageio import atomic_write_files, check_image_name, encode_image
+    from .template import format_tem
+
+    image_path = Path(image_path)
+    if not np.isfinite(face.template.points).all():
+        raise FacetexError("refusing to write non-finite point coordinates", tem_path_for(image_path))
+    data = encode_image(face.pixels(), check_image_name(image_path))
+    atomic_write_files({image_path: data, tem_path_for(image_path): format_tem(face.template).encode("utf-8")})

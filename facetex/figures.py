@@ -15,22 +15,106 @@ from .template import Template
 
 
 def draw_template(image: np.ndarray, template: Template, *, colour=(0.1, 0.9, 0.2),
-                  point_colour=(1.0, 0.2, 0.2)) -> np.ndarray:
-    """A copy of ``image`` with the template's lines and points drawn on it."""
-    out = np.ascontiguousarray(np.clip(image, 0, 1), dtype=np.float32).copy()
+                  point_colour=(1.0, 0.2, 0.2), lines: bool = True, points: bool = True,
+                  indices: bool = False, highlight: Sequence[int] = ()) -> np.ndarray:
+    """A copy of ``image`` with the template's lines, points and (optionally) point numbers drawn on it.
+
+    ``highlight``: point indices drawn larger, in yellow (e.g. the worst-fitting points).
+    """
+    out = np.ascontiguousarray(np.clip(image[:, :, :3], 0, 1), dtype=np.float32).copy()
     scale = max(out.shape[:2]) / 600.0
     thick = max(1, int(round(scale)))
     pts = template.points
-    for line in template.lines:
-        idx = list(line.indices)
-        if len(idx) < 2:
-            continue
-        poly = np.rint(pts[idx] * 16).astype(np.int32)
-        cv2.polylines(out, [poly], bool(line.closed), colour, thick, cv2.LINE_AA, shift=4)
+    if lines:
+        for line in template.lines:
+            idx = list(line.indices)
+            if len(idx) < 2:
+                continue
+            poly = np.rint(pts[idx] * 16).astype(np.int32)
+            cv2.polylines(out, [poly], bool(line.closed), colour, thick, cv2.LINE_AA, shift=4)
     r = max(2, int(round(2 * scale)))
-    for x, y in pts:
-        cv2.circle(out, (int(round(x * 16)), int(round(y * 16))), r * 16, point_colour, -1, cv2.LINE_AA, shift=4)
+    if points:
+        for x, y in pts:
+            cv2.circle(out, (int(round(x * 16)), int(round(y * 16))), r * 16, point_colour, -1, cv2.LINE_AA, shift=4)
+    for i in highlight:
+        x, y = pts[int(i)]
+        cv2.circle(out, (int(round(x * 16)), int(round(y * 16))), 2 * r * 16, (1.0, 0.9, 0.0), thick,
+                   cv2.LINE_AA, shift=4)
+    if indices:
+        img8 = (out * 255).round().astype(np.uint8)
+        fs = 0.32 * scale
+        for i, (x, y) in enumerate(pts):
+            cv2.putText(img8, str(i), (int(x) + r + 1, int(y) - r - 1), cv2.FONT_HERSHEY_SIMPLEX, fs,
+                        (20, 40, 200), max(1, thick // 2 + 1), cv2.LINE_AA)
+        out = img8.astype(np.float32) / 255
     return out
+
+
+POSITIONS = ("top", "bottom", "top-left", "top-right", "bottom-left", "bottom-right")
+
+
+def label_image(image: np.ndarray, text: str, *, position="top", size: float = 1.0,
+                colour=(0.0, 0.0, 0.0)) -> np.ndarray:
+    """A copy of ``image`` with ``text`` written on it.
+
+    ``position``: one of :data:`POSITIONS` or an ``(x, y)`` pixel (the text's
+    bottom-left corner); ``size`` scales the text (1 = about 4 % of the
+    image height).
+    """
+    img = image[:, :, :3]
+    h, w = img.shape[:2]
+    img8 = (np.clip(img, 0, 1) * 255).round().astype(np.uint8)
+    font = cv2.FONT_HERSHEY_SIMPLEX
+    fs = size * h / 750.0
+    thick = max(1, int(round(2 * fs)))
+    (tw, th), base = cv2.getTextSize(text, font, fs, thick)
+    m = int(0.02 * h) + thick
+    if isinstance(position, str):
+        if position not in POSITIONS:
+            from .errors import FacetexError
+
+            raise FacetexError(f"unknown label position {position!r} (use {', '.join(POSITIONS)} or x,y)")
+        x = m if position.endswith("left") else w - tw - m if position.endswith("right") else (w - tw) // 2
+        y = m + th if position.startswith("top") else h - m - base
+    else:
+        x, y = (int(round(v)) for v in position)
+    rgb = tuple(int(round(255 * c)) for c in colour)
+    cv2.putText(img8, text, (x, y), font, fs, rgb, thick, cv2.LINE_AA)
+    out = img8.astype(np.float32) / 255
+    if image.shape[2] == 4:
+        out = np.concatenate([out, image[:, :, 3:]], axis=2)
+    return out
+
+
+def contact_sheet(images: Sequence[np.ndarray], captions: Sequence[str] | None = None, *, columns: int | None = None,
+                  tile_height: int = 300, gap: int = 8, background=(1.0, 1.0, 1.0)) -> np.ndarray:
+    """Images in a grid (``columns``, default about square), each scaled to ``tile_height``, captions under them."""
+    n = len(images)
+    if n == 0:
+        from .errors import FacetexError
+
+        raise FacetexError("a sheet needs at least one image")
+    columns = columns or int(np.ceil(np.sqrt(n)))
+    caption_h = 36 if captions else 0
+    tiles = []
+    for k, img in enumerate(images):
+        img = np.clip(np.asarray(img[:, :, :3], np.float32), 0, 1)
+        tw = max(1, int(round(img.shape[1] * tile_height / img.shape[0])))
+        tile = cv2.resize(img, (tw, tile_height), interpolation=cv2.INTER_AREA)
+        if captions:
+            tile = np.vstack([tile, _text_band(str(captions[k]), tw, caption_h, 25, scale=0.6)])
+        tiles.append(tile)
+    cell_w = max(t.shape[1] for t in tiles)
+    cell_h = tile_height + caption_h
+    rows = int(np.ceil(n / columns))
+    sheet_img = np.empty((rows * cell_h + (rows + 1) * gap, columns * cell_w + (columns + 1) * gap, 3), np.float32)
+    sheet_img[:] = np.asarray(background, np.float32)
+    for k, tile in enumerate(tiles):
+        r, c = divmod(k, columns)
+        y = gap + r * (cell_h + gap)
+        x = gap + c * (cell_w + gap) + (cell_w - tile.shape[1]) // 2
+        sheet_img[y:y + tile.shape[0], x:x + tile.shape[1]] = tile
+    return sheet_img
 
 
 def sheet(images: Sequence[np.ndarray], labels: Sequence[str], *, height: int = 480,

@@ -82,9 +82,16 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
 
 
 def encode_image(image: np.ndarray, ext: str) -> bytes:
-    """Encode float32 RGB [0, 1] (or uint8 RGB) as 8-bit sRGB bytes of format ``ext``."""
+    """Encode float32 RGB(A) [0, 1] (or uint8) as 8-bit sRGB bytes of format ``ext``.
+
+    A 4-channel image keeps its alpha (PNG, TIFF only).
+    """
     img8 = image if image.dtype == np.uint8 else to_uint8(image)
-    if img8.ndim == 3:
+    if img8.ndim == 3 and img8.shape[2] == 4:
+        if ext not in (".png", ".tif", ".tiff"):
+            raise FacetexError(f"a transparent image needs a .png or .tif output, not {ext}")
+        img8 = cv2.cvtColor(img8, cv2.COLOR_RGBA2BGRA)
+    elif img8.ndim == 3:
         img8 = np.ascontiguousarray(img8[:, :, ::-1])
     params: list[int] = []
     if ext == ".png":
@@ -101,39 +108,119 @@ def encode_image(image: np.ndarray, ext: str) -> bytes:
     return buf.tobytes()
 
 
+def encode_gif(frames, duration_ms: int = 100, loop: bool = True) -> bytes:
+    """An animated GIF of float32 RGB frames (same size), ``duration_ms`` per frame."""
+    import io
+
+    from PIL import Image
+
+    if not frames:
+        raise FacetexError("an animation needs at least one frame")
+    pil = [Image.fromarray(to_uint8(f[:, :, :3])) for f in frames]
+    buf = io.BytesIO()
+    extra = {"loop": 0} if loop else {}  # loop=0: repeat for ever
+    pil[0].save(buf, format="GIF", save_all=True, append_images=pil[1:], duration=int(duration_ms), **extra)
+    return buf.getvalue()
+
+
+def check_image_name(path: str | os.PathLike) -> str:
+    """The lower-case extension of an output image name, or :class:`FacetexError` if it is not one we write."""
+    ext = Path(path).suffix.lower()
+    if ext not in _WRITE_EXT:
+        raise FacetexError(f"unsupported output format {ext or '(none)'!r} (use .png, .jpg, .tif or .bmp)", path)
+    return ext
+
+
 def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write float32 RGB [0, 1] (or uint8 RGB) to ``path`` as 8-bit sRGB, atomically.
+    """Write float32 RGB(A) [0, 1] (or uint8) to ``path`` as 8-bit sRGB, atomically.
 
     The format follows the extension (.png, .jpg, .tif, .bmp).
     """
-    path = Path(path)
-    ext = path.suffix.lower()
-    if ext not in _WRITE_EXT:
-        raise FacetexError(f"unsupported output format {ext!r} (use .png, .jpg, .tif or .bmp)", path)
-    atomic_write_bytes(path, encode_image(image, ext))
+    atomic_write_files({Path(path): encode_image(image, check_image_name(path))})
 
 
 def atomic_write_bytes(path: str | os.PathLike, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file in the same folder and a rename."""
-    path = Path(path)
-    folder = path.parent if str(path.parent) else Path(".")
-    if not folder.is_dir():
-        raise FacetexError("output folder does not exist", folder)
+    atomic_write_files({Path(path): data})
+
+
+#: Temporary files are named ``.facetex-<pid>-<random>.tmp`` in the output's
+#: folder: short (a long output name cannot overflow the file-name limit),
+#: hidden, and tied to the writing process so later runs can clean up after a
+#: killed one (:func:`remove_stale_temporaries`).
+TEMP_PREFIX = ".facetex-"
+TEMP_SUFFIX = ".tmp"
+
+
+def atomic_write_files(files: dict) -> None:
+    """Write several files as one unit: all appear, or none.
+
+    ``files`` maps each path to its bytes. Everything is written to
+    temporaries in the destination folders first; only when all are written
+    are they renamed into place. If a write fails (disk full, permissions),
+    nothing is renamed and the temporaries are removed; if a rename fails,
+    the files already renamed are removed again.
+    """
+    temps: list[tuple[str, Path]] = []
     try:
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".part", dir=folder)
-    except OSError as exc:
-        raise FacetexError(f"cannot write here ({exc.strerror})", path) from None
+        for path, data in files.items():
+            path = Path(path)
+            folder = path.parent if str(path.parent) else Path(".")
+            if not folder.is_dir():
+                raise FacetexError("output folder does not exist", folder)
+            remove_stale_temporaries(folder)
+            try:
+                fd, tmp = tempfile.mkstemp(prefix=f"{TEMP_PREFIX}{os.getpid()}-", suffix=TEMP_SUFFIX, dir=folder)
+            except OSError as exc:
+                raise FacetexError(f"cannot write here ({exc.strerror})", path) from None
+            temps.append((tmp, path))
+            try:
+                with os.fdopen(fd, "wb") as fh:
+                    fh.write(data)
+                os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600 files; give the usual permissions
+            except OSError as exc:
+                raise FacetexError(f"cannot write ({exc.strerror})", path) from None
+        done: list[Path] = []
+        try:
+            for tmp, path in temps:
+                os.replace(tmp, path)
+                done.append(path)
+        except OSError as exc:
+            for p in done:
+                _remove(str(p))
+            raise FacetexError(f"cannot write ({exc.strerror})", path) from None
+    finally:
+        for tmp, _ in temps:
+            _remove(tmp)
+
+
+def remove_stale_temporaries(folder: str | os.PathLike) -> int:
+    """Remove temporaries left in ``folder`` by facetex processes that no longer run; return how many."""
+    removed = 0
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600 files; give the usual permissions
-        os.replace(tmp, path)
-    except OSError as exc:
-        _remove(tmp)
-        raise FacetexError(f"cannot write ({exc.strerror})", path) from None
-    except BaseException:
-        _remove(tmp)
-        raise
+        entries = list(os.scandir(folder))
+    except OSError:
+        return 0
+    for e in entries:
+        if not (e.name.startswith(TEMP_PREFIX) and e.name.endswith(TEMP_SUFFIX)):
+            continue
+        pid = e.name[len(TEMP_PREFIX):].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            _remove(e.path)
+            removed += 1
+    return removed
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def _remove(tmp: str) -> None:
@@ -150,4 +237,3 @@ def _current_umask() -> int:
 
 
 _UMASK = _current_umask()
-

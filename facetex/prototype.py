@@ -23,9 +23,10 @@ import numpy as np
 from . import align as _align
 from .errors import FacetexError
 from .face import Face, check_compatible, resized, scale_points
+from .options import TextureOptions, WarpOptions
 from .parallel import imap
 from .progress import track
-from .texture import PASSES, SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
+from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
 from .warp import Mesh, densify
 from .wavelet import default_levels
 
@@ -48,9 +49,12 @@ def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
     return max(sizes, key=lambda s: (sizes[s], s[0] * s[1]))
 
 
+ALIGNMENTS = ("procrustes", "two-point", "none")
+
+
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
-            texture: bool = False, texture_mask: str | None = "face", channels: str = "luminance",
-            passes: int = PASSES, densify_lines: int = 0, workers: int | None = None,
+            texture: bool = False, texture_options: TextureOptions | None = None,
+            warp_options: WarpOptions | None = None, workers: int | None = None,
             progress: bool = False) -> Face:
     """The prototype of ``faces``: shape and colour (eq. 1-3), optionally texture (eq. 6-8).
 
@@ -60,21 +64,17 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         The members; all with the same template layout and, unless
         ``resize``, the same image size. Points are ``(x, y)`` pixels.
     align : {"procrustes", "two-point", "none"}
-        How shapes are aligned before averaging (see :func:`facetex.align.mean_shape`).
+        How shapes are aligned before averaging (see :func:`facetex.align.mean_shape`);
+        two-point aligns the layout's pupils.
     resize : bool
         Scale members of a different size to the most common size.
     texture : bool
         Texture-enhance the prototype (eq. 6-8): every subband rescaled so its
         smoothed magnitude equals the mean of the members' (each member warped
         into the prototype shape). See :mod:`facetex.texture` for the choices.
-    texture_mask : {"face", None}
-        Confine the texture rescaling to the face (default) or not.
-    channels : {"luminance", "rgb"}
-        Which signal carries the texture (default luminance).
-    passes : int
-        Rescaling rounds (default 3).
-    densify_lines : int
-        Extra correspondences per template-line segment for the warp.
+    texture_options : TextureOptions, optional
+        Mask, channels and passes of the texture step (``mode`` is unused here).
+    warp_options : WarpOptions, optional
     workers : int, optional
         Threads for the per-face work (default: all CPUs).
     progress : bool
@@ -88,18 +88,23 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     """
     faces = list(faces)
     check_compatible(faces)
+    if align not in ALIGNMENTS:
+        raise FacetexError(f"unknown alignment {align!r} (use {', '.join(ALIGNMENTS)})")
+    topt = texture_options or TextureOptions()
+    k = (warp_options or WarpOptions()).densify
     size = common_size(faces, resize)
     shapes = np.stack([scale_points(f.points, f.size, size) for f in faces])
-    mean = _align.mean_shape(shapes, align)
+    pair = faces[0].require_layout("two-point alignment").require_pupils() if align == "two-point" else None
+    mean = _align.mean_shape(shapes, align, pair)
     lines = faces[0].template.lines
-    mesh = Mesh(densify(mean, lines, densify_lines), size)
+    mesh = Mesh(densify(mean, lines, k), size)
 
     levels = default_levels(size)
 
     def warp_member(face: Face):
         face = resized(face, size)
-        warped = mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
-        sigmas = smoothed_magnitudes(texture_signal(warped, channels), levels) if texture else None
+        warped = mesh.warp(face.pixels(), densify(face.points, lines, k))
+        sigmas = smoothed_magnitudes(texture_signal(warped, topt.channels), levels) if texture else None
         return warped, sigmas
 
     total = np.zeros(size + (3,), dtype=np.float32)
@@ -110,7 +115,8 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
             member_sigma.add(sigmas)
     total *= np.float32(1.0 / len(faces))
     template = faces[0].template.with_points(mean)
+    layout = faces[0].layout
     if texture:
-        mask = face_mask(template, size) if texture_mask == "face" else None
-        total = match_texture(total, member_sigma.mean(), mask=mask, channels=channels, passes=passes)
-    return Face(template, total)
+        mask = face_mask(template, size, layout) if topt.mask == "face" else None
+        total = match_texture(total, member_sigma.mean(), mask=mask, channels=topt.channels, passes=topt.passes)
+    return Face(template, total, layout=layout)

@@ -220,7 +220,8 @@ def tem_path_for(image_path: str | os.PathLike) -> Path:
     return Path(image_path).with_suffix(".tem")
 
 
-def interocular_distance(points: np.ndarray) -> float:
-    """Distance between points 0 and 1 (the pupils in the standard layouts), pixels."""
+def interocular_distance(points: np.ndarray, pupils: tuple[int, int]) -> float:
+    """Distance between the two ``pupils`` points (a layout's :attr:`~facetex.layout.Layout.pupils`), pixels."""
     p = np.asarray(points)
-    return float(math.hypot(*(p[1] - p[0])))
+    i, j = pupils
+    return float(math.hypot(*(p[j] - p[i])))

@@ -32,8 +32,8 @@ Decisions (documented choices where the paper is silent):
   the three finest levels is 74-92 % of the members' after one pass, 91-99 %
   after two and 94-102 % after three).
 - **Mask.** By default the rescaling is confined to the face
-  (:func:`face_mask`: the hull of the template without the hair and neck
-  points, feathered). Hair is not delineated, so around the face the members'
+  (:func:`face_mask`: the hull of the template without the layout's
+  ``not_face`` points, the hair contour and neck, feathered). Hair is not delineated, so around the face the members'
   strands fall in different places and rescaling turns their blur into
   stringy ghosts; inside the face, where points constrain the alignment,
   the texture is what the method is for. ``mask=None`` processes everything.
@@ -41,12 +41,11 @@ Decisions (documented choices where the paper is silent):
 
 from __future__ import annotations
 
-from typing import Sequence
-
 import cv2
 import numpy as np
 
 from . import wavelet
+from .layout import Layout
 from .parallel import imap
 from .template import Template
 
@@ -54,10 +53,6 @@ EPS = 1e-4
 MAX_GAIN = 8.0
 PASSES = 3
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
-
-#: Points left out of the face mask of the 189/179-point London layout: the
-#: outer hair contour (145-157) and the neck (183, 184).
-NOT_FACE_189 = tuple(range(145, 158)) + (183, 184)
 
 Sigmas = list  # list of (sigma_x, sigma_y) per level, finest first
 
@@ -92,27 +87,40 @@ def smoothed_magnitudes(signal: np.ndarray, levels: int | None = None) -> Sigmas
     return wavelet.smoothed_magnitudes(wavelet.build(signal, levels))
 
 
-def face_mask(template: Template, shape: tuple[int, int], feather: float | None = None,
-              exclude: Sequence[int] | None = None) -> np.ndarray:
+def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None = None,
+              feather: float | None = None) -> np.ndarray:
     """A feathered mask of the face, float32 ``(h, w)`` in [0, 1].
 
     The filled convex hull of the template's points (``(x, y)`` pixels),
-    leaving out ``exclude`` (default: the hair and neck points of the London
-    layouts when the template has 189 or 179 points), blurred with a Gaussian
-    of ``feather`` pixels (default: a tenth of the inter-pupil distance).
+    leaving out the ``layout``'s ``not_face`` points (hair contour, neck),
+    blurred with a Gaussian of ``feather`` pixels (default
+    :func:`feather_width`).
     """
     pts = template.points
-    if exclude is None:
-        exclude = NOT_FACE_189 if template.n_points in (179, 189) else ()
-    keep = np.setdiff1d(np.arange(len(pts)), [e for e in exclude if e < len(pts)])
+    keep = layout.face_points() if layout is not None else np.arange(len(pts))
     hull = cv2.convexHull(np.rint(pts[keep] * 16).astype(np.int32))
     mask = np.zeros(shape, np.float32)
     cv2.fillConvexPoly(mask, hull, 1.0, lineType=cv2.LINE_AA, shift=4)
     if feather is None:
-        feather = 0.1 * float(np.hypot(*(pts[1] - pts[0]))) if len(pts) > 1 else 0.02 * max(shape)
+        feather = feather_width(pts, layout, shape)
     if feather > 0:
         mask = np.clip(_smooth(mask, feather), 0.0, 1.0)
     return mask
+
+
+def feather_width(points: np.ndarray, layout: Layout | None, shape: tuple[int, int]) -> float:
+    """Default feather of the face mask, pixels: a tenth of the inter-pupil distance.
+
+    Without pupils in the layout, 4 % of the points' bounding-box diagonal
+    (about a tenth of an inter-pupil distance on a full template).
+    """
+    pts = np.asarray(points, dtype=np.float64)
+    if layout is not None and layout.pupils is not None:
+        i, j = layout.pupils
+        return 0.1 * float(np.hypot(*(pts[j] - pts[i])))
+    if len(pts) > 1:
+        return 0.04 * float(np.hypot(*(pts.max(axis=0) - pts.min(axis=0))))
+    return 0.02 * max(shape)
 
 
 def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
@@ -281,9 +289,9 @@ class SigmaSum:
         return [(tx * k, ty * k) for tx, ty in self.total]
 
 
-def inside_face(template: Template, shape: tuple[int, int]) -> np.ndarray:
+def inside_face(template: Template, shape: tuple[int, int], layout: Layout | None = None) -> np.ndarray:
     """Where texture is measured: the part of :func:`face_mask` at full strength (> 0.99), float32 0/1."""
-    return (face_mask(template, shape) > 0.99).astype(np.float32)
+    return (face_mask(template, shape, layout) > 0.99).astype(np.float32)
 
 
 def texture_profile(prototype, members, channels: str = "luminance",
@@ -295,14 +303,18 @@ def texture_profile(prototype, members, channels: str = "luminance",
     ``(levels, 2)`` arrays (columns: G along x, G along y): the members' mean
     and the prototype's.
     """
+    from .face import check_compatible, resized
     from .warp import Mesh
 
-    shape = prototype.pixels().shape[:2]
+    prototype = prototype.loaded()
+    shape = prototype.size
+    check_compatible([prototype] + list(members), "faces")
     levels = wavelet.default_levels(shape)
-    mask = inside_face(prototype.template, shape)
+    mask = inside_face(prototype.template, shape, prototype.layout)
     mesh = Mesh(prototype.points, shape)
 
     def member(face):
+        face = resized(face, shape)
         warped = mesh.warp(face.pixels(), face.points)
         return mean_in_mask(smoothed_magnitudes(texture_signal(warped, channels), levels), mask)
 

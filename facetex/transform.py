@@ -22,11 +22,17 @@ from __future__ import annotations
 import numpy as np
 
 from . import align
+from .errors import FacetexError
 from .face import Face, check_compatible
+from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import PASSES, blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
+from .texture import blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
 from .wavelet import default_levels
 from .warp import Mesh, densify
+
+#: A transformed shape whose points leave the image by more than this many
+#: image sizes is refused (an amount far too large for these prototypes).
+SHAPE_LIMIT = 1.0
 
 
 def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.ndarray,
@@ -42,9 +48,8 @@ def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.n
 
 
 def transform(subject: Face, source: Face, destination: Face, *, shape: float = 1.0,
-              colour: float = 1.0, texture: float = 1.0, texture_mode: str = "relative",
-              texture_mask: str | None = "face", channels: str = "luminance", passes: int = PASSES,
-              densify_lines: int = 0) -> Face:
+              colour: float = 1.0, texture: float = 1.0, texture_options: TextureOptions | None = None,
+              warp_options: WarpOptions | None = None) -> Face:
     """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9).
 
     Parameters
@@ -60,23 +65,16 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         (eq. 9); the gain is raised to this power, so 0 = none, 1 = full,
         0.5 = half-way in log-magnitude, 2 = exaggerated, -1 = the opposite
         direction. Works with any colour amount, including 0, at every level.
-    texture_mode : {"relative", "absolute"}
-        ``"absolute"`` (eq. 9 as printed): the target is the destination
-        prototype's smoothed magnitude, both warped into the new shape; the
-        subject takes on the destination's texture. ``"relative"`` (default):
-        the target is the result's own magnitude times
-        ``sigma_p2 / sigma_p1`` (both prototypes warped into the new shape):
-        the subject keeps its texture and receives the group difference, as
-        shape and colour do. See the README for the measurements behind the
-        default.
-    texture_mask : {"face", None}
-        Confine the texture change to the face (default) or not.
-    channels : {"luminance", "rgb"}
-        The signal that carries texture (default luminance).
-    passes : int
-        Rescaling rounds (default 3).
-    densify_lines : int
-        Extra correspondences per template-line segment for the warps.
+    texture_options : TextureOptions, optional
+        ``mode``: ``"absolute"`` (eq. 9 as printed): the target is the
+        destination prototype's smoothed magnitude, both warped into the new
+        shape; the subject takes on the destination's texture.
+        ``"relative"`` (default): the target is the subject's own magnitude
+        times ``sigma_p2 / sigma_p1`` (both prototypes warped into the new
+        shape): the subject keeps its texture and receives the group
+        difference, as shape and colour do. See the README for the
+        measurements behind the default. Also ``mask``, ``channels``, ``passes``.
+    warp_options : WarpOptions, optional
 
     Returns
     -------
@@ -85,17 +83,22 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         to [0, 1]) and the new template.
     """
     check_compatible([subject, source, destination])
+    shape, colour, texture = (check_amount(n, v) for n, v in (("shape", shape), ("colour", colour),
+                                                                ("texture", texture)))
+    topt = texture_options or TextureOptions()
+    k = (warp_options or WarpOptions()).densify
     xs = subject.points
     new = transformed_shape(xs, source.points, destination.points, shape)
+    check_shape_in_image(new, subject.size, subject.path)
     lines = subject.template.lines
-    mesh = Mesh(densify(new, lines, densify_lines), subject.size)
+    mesh = Mesh(densify(new, lines, k), subject.size)
 
     def into_new_shape(face: Face) -> np.ndarray:
-        return mesh.warp(face.pixels(), densify(face.points, lines, densify_lines))
+        return mesh.warp(face.pixels(), densify(face.points, lines, k))
 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
-    need_p1 = colour != 0 or (texture != 0 and texture_mode == "relative")
+    need_p1 = colour != 0 or (texture != 0 and topt.mode == "relative")
     jobs = [subject] + [destination] * need_p2 + [source] * need_p1
     c_s, *rest = imap(into_new_shape, jobs)
     c_p2 = rest.pop(0) if need_p2 else None
@@ -103,21 +106,31 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
     template = subject.template.with_points(new)
     if texture != 0:
-        out = transform_texture(out, c_s, c_p1, c_p2, template, amount=texture, mode=texture_mode,
-                                mask=texture_mask, channels=channels, passes=passes)
-    return Face(template, out, subject.path)
+        out = transform_texture(out, c_s, c_p1, c_p2, template, amount=texture, options=topt,
+                                layout=subject.layout)
+    return subject.evolve(template, out)
 
 
-def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray, destination: np.ndarray,
-                      template, *, amount: float = 1.0, mode: str = "relative", mask: str | None = "face",
-                      channels: str = "luminance", passes: int = PASSES) -> np.ndarray:
+def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -> None:
+    """:class:`FacetexError` if a transformed shape ``(n, 2)`` leaves an image of ``size`` (h, w) far behind."""
+    h, w = size
+    lo, hi = points.min(axis=0), points.max(axis=0)
+    if not np.isfinite(points).all() or lo[0] < -SHAPE_LIMIT * w or lo[1] < -SHAPE_LIMIT * h or \
+            hi[0] > (1 + SHAPE_LIMIT) * w or hi[1] > (1 + SHAPE_LIMIT) * h:
+        raise FacetexError("the transformed shape falls far outside the image (amount too large for "
+                           "these prototypes?)", path)
+
+
+def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray | None, destination: np.ndarray,
+                      template, *, amount: float = 1.0, options: TextureOptions | None = None,
+                      layout=None) -> np.ndarray:
     """The texture step of a transform (eq. 9), on images already in the new shape.
 
     ``image`` is the shape-and-colour result; ``subject``, ``source`` and
     ``destination`` are the subject and the two prototypes warped into the
     same shape (float32 RGB ``(h, w, 3)``; ``source`` is unused, and may be
     None, in absolute mode); ``template`` is the new shape
-    (``(x, y)`` pixels), used for the face mask.
+    (``(x, y)`` pixels) and ``layout`` its layout, used for the face mask.
 
     The targets start from the *subject's own* smoothed magnitudes
     ``sigma_s``, not from ``image``'s: with textured prototypes the colour
@@ -133,14 +146,13 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
       and 5; the two prototypes' magnitudes are smoothed over
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
     """
-    if mode not in ("absolute", "relative"):
-        raise ValueError(f"unknown texture mode {mode!r} (use relative or absolute)")
+    opt = options or TextureOptions()
     levels = default_levels(image.shape)
-    inputs = [subject, destination] + ([source] if mode == "relative" else [])
-    sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, channels), levels), inputs))
-    if mode == "absolute":
+    inputs = [subject, destination] + ([source] if opt.mode == "relative" else [])
+    sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, opt.channels), levels), inputs))
+    if opt.mode == "absolute":
         target = blend_target(sigmas[0], sigmas[1], amount)
     else:
         target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount)
-    m = face_mask(template, image.shape[:2]) if mask == "face" else None
-    return match_texture(image, target, mask=m, channels=channels, passes=passes)
+    m = face_mask(template, image.shape[:2], layout) if opt.mask == "face" else None
+    return match_texture(image, target, mask=m, channels=opt.channels, passes=opt.passes)

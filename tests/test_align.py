@@ -33,7 +33,7 @@ def test_similarity_fit_is_least_squares():
 def test_two_point_fit_is_exact_on_the_pair():
     rng = np.random.default_rng(3)
     a, b = rng.uniform(0, 100, (5, 2)), rng.uniform(0, 100, (5, 2))
-    moved = align.apply(align.two_point_fit(a, b), a)
+    moved = align.apply(align.two_point_fit(a, b, (0, 1)), a)
     assert np.allclose(moved[:2], b[:2])
 
 
@@ -67,5 +67,5 @@ def test_mean_shape_modes():
     rng = np.random.default_rng(6)
     shapes = rng.uniform(0, 100, (5, 10, 2))
     assert np.allclose(align.mean_shape(shapes, "none"), shapes.mean(axis=0))
-    tp = align.mean_shape(shapes, "two-point")
+    tp = align.mean_shape(shapes, "two-point", (0, 1))
     assert np.allclose(tp[:2], shapes[:, :2].mean(axis=0))

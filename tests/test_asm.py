@@ -9,7 +9,7 @@ from asm.appearance import normals, profiles_1d, sample_lines
 from asm.evaluate import FAILURE_NME, evaluate, nme
 from asm.search import search
 from asm.shape_model import train_shape_model
-from asm.train import mirror_points
+from facetex.mirror import mirror_points
 from facetex import align
 from facetex.errors import FacetexError
 from facetex.face import read_face

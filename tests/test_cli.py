@@ -210,7 +210,7 @@ def test_delineate_keeps_going_past_an_image_without_a_face(tmp_path, capsys):
 
 def test_train_then_evaluate_from_the_command_line(london, tmp_path, capsys):
     files = sorted(london.glob("*_03.jpg"))
-    code, out, err = run(capsys, "train-asm", *files[:10], "-o", tmp_path / "m.npz", "--points", "179")
+    code, out, err = run(capsys, "train-asm", *files[:10], "-o", tmp_path / "m.npz", "--layout", "frl_179")
     assert code == 0, err
     import asm
     model = asm.load_model(tmp_path / "m.npz")

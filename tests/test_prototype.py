@@ -85,7 +85,7 @@ def test_young_prototype_shape_matches_independent_gpa_and_ignores_order(young_p
     shapes = np.stack([f.points for f in faces])
     ref = _independent_gpa(shapes)
     ours = proto.template.points
-    ipd = interocular_distance(ours)
+    ipd = interocular_distance(ours, faces[0].layout.pupils)
     assert np.abs(align.fit_onto(ref, ours) - ours).max() < 0.01 * ipd
     assert np.abs(rev.template.points - ours).max() <= 0.5
     # framing: members' mean centroid and size

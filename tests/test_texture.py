@@ -3,12 +3,16 @@ import numpy as np
 
 from conftest import grid_points
 from facetex.face import Face
+from facetex.layout import layout_for
+from facetex.options import TextureOptions
 from facetex.prototype import average
 from facetex.template import Template
 from facetex.texture import (face_mask, inside_face, luminance, match_texture, mean_in_mask,
                              smoothed_magnitudes, texture_profile)
 from facetex.transform import transform
 from facetex.warp import Mesh
+
+ABSOLUTE = TextureOptions(mode="absolute")
 
 
 def _lines_image(rng, size=256, region=(64, 192), n=40):
@@ -36,7 +40,7 @@ def test_synthetic_lines_lose_texture_in_a_blend_and_eq8_restores_it():
     sig = lambda img: mean_in_mask(smoothed_magnitudes(luminance(img)), region)
     members_mean = np.mean([sig(m) for m in members], axis=0)
     plain = average(faces)
-    textured = average(faces, texture=True, texture_mask=None)
+    textured = average(faces, texture=True, texture_options=TextureOptions(mask=None))
     r_plain = sig(plain.image) / members_mean
     r_tex = sig(textured.image) / members_mean
     assert len(r_plain) >= 3 and (r_plain[:3] <= 0.5).all(), r_plain
@@ -47,7 +51,7 @@ def test_constant_images_stay_constant_and_finite():
     pts = grid_points(64, 64)
     faces = [Face(Template(pts), np.full((64, 64, 3), v, np.float32)) for v in (0.2, 0.4)]
     for mask in ("face", None):
-        out = average(faces, texture=True, texture_mask=mask)
+        out = average(faces, texture=True, texture_options=TextureOptions(mask=mask))
         assert np.isfinite(out.image).all() and np.allclose(out.image, 0.3, atol=1e-5)
 
 
@@ -62,7 +66,8 @@ def test_rgb_channels_mode_rescales_each_channel():
     rng = np.random.default_rng(2)
     pts = grid_points(256, 256)
     members = [_lines_image(rng) * np.array([1.0, 0.8, 0.6], np.float32) for _ in range(8)]
-    out = average([Face(Template(pts), m) for m in members], texture=True, texture_mask=None, channels="rgb")
+    out = average([Face(Template(pts), m) for m in members], texture=True,
+                  texture_options=TextureOptions(mask=None, channels="rgb"))
     plain = average([Face(Template(pts), m) for m in members])
     for c in range(3):
         s_out = smoothed_magnitudes(out.image[:, :, c])[0][0].mean()
@@ -87,7 +92,7 @@ def test_textured_young_prototype_matches_its_members(young_faces, prototypes):
 
 
 def _sigma_inside(image, template, levels=3):
-    mask = inside_face(template, image.shape[:2])
+    mask = inside_face(template, image.shape[:2], layout_for(template.n_points))
     return mean_in_mask(smoothed_magnitudes(luminance(image)), mask)[:levels]
 
 
@@ -98,7 +103,7 @@ def _dest_in_new_shape(result, dest):
 def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, prototypes):
     subject = Face(young_faces[0].template, young_faces[0].pixels())
     src, dst = prototypes["young_textured"], prototypes["old"]  # old prototype: smooth
-    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
+    res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
     want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
     got = _sigma_inside(res.image, res.template)
     before = _sigma_inside(transform(subject, src, dst, texture=0).image, res.template)
@@ -108,7 +113,7 @@ def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, pr
 
 def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prototypes):
     subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
-    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
+    res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
     want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / want - 1) <= 0.15).all(), got / want
@@ -117,7 +122,7 @@ def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prot
 def test_texture_works_with_colour_amount_zero(prototypes):
     subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
     plain = transform(subject, src, dst, colour=0, texture=0)
-    tex = transform(subject, src, dst, colour=0, texture=1.0, texture_mode="absolute")
+    tex = transform(subject, src, dst, colour=0, texture=1.0, texture_options=ABSOLUTE)
     assert (_sigma_inside(tex.image, tex.template) > 1.5 * _sigma_inside(plain.image, plain.template)).all()
 
 

@@ -54,6 +54,22 @@ REGIONS_189 = {
 }
 
 
+# Named masks: closed outlines through template points (see the overlay of
+# point numbers in the README's layout section).
+MASKS_189 = {
+    "face": [[109, *range(134, 145), 112, 187, 113, 188, 114, 133, *range(132, 124, -1), 111, 186, 110, 185]],
+    "ears": [[109, *range(115, 120), 111, 186, 110, 185], [112, *range(120, 125), 114, 188, 113, 187]],
+    "neck": [[*range(126, 133), 157, 184, 183, 145]],
+    "head": [[*range(145, 158), 184, 183]],
+    "eyes": [list(range(2, 10)), list(range(10, 18))],
+    "brows": [[*range(71, 77), 84, 83], [*range(77, 83), 86, 85]],
+    "lips": [[*range(87, 94), *range(108, 103, -1)]],
+    "teeth": [[87, *range(94, 99), 93, *range(103, 98, -1)]],
+}
+# Points that are not on the face proper: the outer hair contour and the neck.
+NOT_FACE_189 = list(range(145, 158)) + [183, 184]
+
+
 def mirror_pairs(shapes: np.ndarray) -> list[list[int]]:
     """Left/right point pairs: match the mirrored mean shape to itself (Hungarian)."""
     from scipy.optimize import linear_sum_assignment
@@ -89,6 +105,8 @@ def build_layouts() -> None:
         "lines": lines,
         "mirror_pairs": pairs,
         "regions": REGIONS_189,
+        "masks": MASKS_189,
+        "not_face": NOT_FACE_189,
     }
     (OUT / "frl_189.json").write_text(_dumps(layout))
     keep = set(range(179))
@@ -98,6 +116,9 @@ def build_layouts() -> None:
     layout179["lines"] = [ln for ln in layout179["lines"] if ln["points"]]
     layout179["mirror_pairs"] = [p for p in pairs if p[0] in keep and p[1] in keep]
     layout179["regions"] = {k: [p for p in v if p in keep] for k, v in REGIONS_189.items()}
+    layout179["masks"] = {k: [[p for p in o if p in keep] for o in v] for k, v in MASKS_189.items()}
+    layout179["not_face"] = [p for p in NOT_FACE_189 if p in keep]
+    layout179["parent"], layout179["parent_points"] = "frl_189", sorted(keep)
     (OUT / "frl_179.json").write_text(_dumps(layout179))
     print(f"wrote frl_189.json ({len(pairs)} mirror pairs) and frl_179.json")
 

@@ -1,0 +1,114 @@
+"""Mirror and symmetrise faces, using the layout's left/right point pairs.
+
+- :func:`mirror`: the image flipped about its vertical centre line and the
+  points relabelled, so the face's left eye is still the left-eye point.
+  Mirroring twice gives the input back.
+- :func:`symmetrise`: shape and colour moved towards the average of the face
+  and its mirror image, separately (1 = symmetric, 0 = unchanged, -1 =
+  anti-symmetric: the asymmetry doubled). The symmetry axis is the face's
+  own: the reflection that best maps each point onto its partner (a line
+  through the points' centroid), so the head keeps its position and tilt.
+
+Points are ``(x, y)`` pixels, origin top-left.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .face import Face
+from .layout import Layout
+from .options import TextureOptions, WarpOptions, check_amount
+from .warp import Mesh, densify
+
+
+def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
+    """Points ``(n, 2)`` of the left-right mirror image (``width`` px wide), relabelled by the layout's pairs."""
+    pts = np.array(points, dtype=np.float64)
+    pts[:, 0] = (width - 1) - pts[:, 0]
+    return pts[layout.require_mirror_pairs()]
+
+
+def mirror(face: Face) -> Face:
+    """The left-right mirror image of ``face``, points relabelled (image-left stays image-left)."""
+    layout = face.require_layout("mirror")
+    pts = mirror_points(face.points, face.size[1], layout)
+    return face.evolve(face.template.with_points(pts), np.ascontiguousarray(face.pixels()[:, ::-1]))
+
+
+def symmetry_axis(points: np.ndarray, layout: Layout) -> np.ndarray:
+    """The reflection that best takes every point onto its mirror partner, as a 2 x 3 matrix.
+
+    Least squares over all points of ``|F(x_partner(i)) - x_i|^2`` among
+    reflections ``F(p) = R (p - c) + c``: because the partners are the same
+    points relabelled, the optimal improper rigid map passes through the
+    centroid ``c`` and is an exact reflection (``F(F(p)) = p``).
+    """
+    x = np.asarray(points, dtype=np.float64)
+    perm = layout.require_mirror_pairs()
+    c = x.mean(axis=0)
+    a, q = x - c, x[perm] - c
+    C = a.T @ q  # sum of (x_i - c)(q_i - c)^T
+    v = np.array([C[0, 0] - C[1, 1], C[0, 1] + C[1, 0]])
+    n = np.hypot(*v)
+    cos2, sin2 = (v / n) if n > 0 else (-1.0, 0.0)  # degenerate: the vertical axis through c
+    R = np.array([[cos2, sin2], [sin2, -cos2]])
+    return np.c_[R, c - R @ c]
+
+
+def symmetric_shape(points: np.ndarray, layout: Layout) -> np.ndarray:
+    """The exactly symmetric shape nearest ``points``: their mean with their reflected partners."""
+    F = symmetry_axis(points, layout)
+    x = np.asarray(points, dtype=np.float64)
+    reflected = x[layout.mirror_permutation()] @ F[:, :2].T + F[:, 2]
+    return 0.5 * (x + reflected)
+
+
+def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: bool = False,
+               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None) -> Face:
+    """Make ``face`` symmetric in shape and/or colour.
+
+    Parameters
+    ----------
+    face : Face
+        Needs a layout with mirror pairs.
+    shape, colour : float
+        How far to move towards the symmetric version: 1 = symmetric,
+        0 = unchanged, -1 = anti-symmetric (asymmetry doubled).
+    texture : bool
+        Restore the fine texture that averaging with the mirror image blurs
+        (eq. 8 against the mean of both images' smoothed magnitudes).
+
+    Returns
+    -------
+    Face
+        At ``shape = 1`` the template is exactly symmetric under the layout's
+        pairs; at ``shape = colour = 1`` so is the image inside the face.
+    """
+    from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
+    from .wavelet import default_levels
+
+    layout = face.require_layout("symmetrise")
+    shape, colour = check_amount("shape", shape), check_amount("colour", colour)
+    k = (warp_options or WarpOptions()).densify
+    x = face.points
+    new = x + shape * (symmetric_shape(x, layout) - x)
+    lines = face.template.lines
+    img = face.pixels()
+    mesh = Mesh(densify(new, lines, k), face.size)
+    out = mesh.warp(img, densify(x, lines, k))
+    if colour != 0:
+        flipped = np.ascontiguousarray(img[:, ::-1])
+        other = mesh.warp(flipped, densify(mirror_points(x, face.size[1], layout), lines, k))
+        blend = out + np.float32(colour / 2) * (other - out)
+        if texture:
+            topt = texture_options or TextureOptions()
+            levels = default_levels(face.size)
+            sigma = SigmaSum()
+            for im in (out, other):
+                sigma.add(smoothed_magnitudes(texture_signal(im, topt.channels), levels))
+            template = face.template.with_points(new)
+            m = face_mask(template, face.size, layout) if topt.mask == "face" else None
+            blend = match_texture(blend, sigma.mean(), mask=m, channels=topt.channels, passes=topt.passes)
+        out = blend
+    return face.evolve(face.template.with_points(new), out)
