@@ -14,7 +14,7 @@ import numpy as np
 FAILURE_NME = 0.10
 
 
-def nme(predicted: np.ndarray, truth: np.ndarray, pupils: tuple[int, int] = (0, 1),
+def nme(predicted: np.ndarray, truth: np.ndarray, pupils: tuple[int, int],
         points: np.ndarray | list | None = None) -> float:
     """Mean point error over ``points`` (default all) divided by the true inter-pupil distance."""
     p, t = np.asarray(predicted, float), np.asarray(truth, float)

@@ -85,7 +85,7 @@ def robustness(model, test_faces) -> list[tuple]:
             t0 = time.perf_counter()
             found = asm.delineate(moved, model).points
             times.append(time.perf_counter() - t0)
-            errors.append(nme(found, pts @ M[:, :2].T + M[:, 2]))
+            errors.append(nme(found, pts @ M[:, :2].T + M[:, 2], model.layout.pupils))
         e = np.array(errors)
         out.append((kind, f"{e.mean():.4f}", f"{e.max():.4f}", f"{(e > FAILURE_NME).mean():.0%}",
                     f"{1000 * statistics.median(times):.0f}"))

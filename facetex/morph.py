@@ -3,9 +3,10 @@
 - :func:`morph`: one blend of two faces at weight ``t`` (0 = the first, 1 =
   the second): shape ``(1 - t) x_a + t x_b``, both images warped into it and
   blended ``(1 - t) c_a + t c_b``, and (``texture``) the blend's subbands
-  rescaled to the log-interpolated smoothed magnitudes of the two warped
-  images, so mid-way faces keep their skin texture (eq. 8 with a weighted
-  mean).
+  rescaled to the weighted mean ``(1 - t) sigma_a + t sigma_b`` of the two
+  warped images' smoothed magnitudes (eq. 7-8 with weights), so mid-way
+  faces keep their skin texture. (A per-pixel geometric mean of the two
+  maps would be biased low where their fine texture does not line up.)
 - :func:`continuum`: ``steps`` morphs evenly spaced from ``start`` to
   ``stop``; at 0 and 1 the result is the input (shape exactly).
 - :func:`loop`: continua around a list of faces, back to the first.
@@ -32,7 +33,7 @@ from .warp import Mesh, densify
 def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: TextureOptions | None = None,
           warp_options: WarpOptions | None = None) -> Face:
     """The blend of ``a`` and ``b`` at weight ``t`` (see the module notes); ``b`` is resized to ``a``'s size."""
-    from .texture import blend_target, face_mask, match_texture, smoothed_magnitudes, texture_signal
+    from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
     from .wavelet import default_levels
 
     check_compatible([a, b])
@@ -48,9 +49,12 @@ def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: 
     if texture and t not in (0.0, 1.0):  # a single image has lost nothing to restore
         topt = texture_options or TextureOptions()
         levels = default_levels(a.size)
-        sa, sb = imap(lambda im: smoothed_magnitudes(texture_signal(im, topt.channels), levels), [ca, cb])
+        target = SigmaSum()
+        for w, sig in zip((1.0 - t, t), imap(lambda im: smoothed_magnitudes(texture_signal(im, topt.channels),
+                                                                               levels), [ca, cb])):
+            target.add(sig, w)
         m = face_mask(template, a.size, a.layout) if topt.mask == "face" else None
-        out = match_texture(out, blend_target(sa, sb, t), mask=m, channels=topt.channels, passes=topt.passes)
+        out = match_texture(out, target.mean(), mask=m, channels=topt.channels, passes=topt.passes)
     return a.evolve(template, out)
 
 

@@ -269,23 +269,28 @@ def mean_in_mask(sigmas: Sigmas, mask: np.ndarray | None) -> np.ndarray:
 
 
 class SigmaSum:
-    """A running sum of smoothed magnitudes (eq. 7), memory independent of the count."""
+    """A running (weighted) sum of smoothed magnitudes (eq. 7), memory independent of the count."""
 
     def __init__(self):
         self.total: Sigmas | None = None
-        self.count = 0
+        self.count = 0.0
 
-    def add(self, sigmas: Sigmas) -> None:
+    def add(self, sigmas: Sigmas, weight: float = 1.0) -> None:
+        w = np.float32(weight)
         if self.total is None:
-            self.total = [(sx.copy(), sy.copy()) for sx, sy in sigmas]
+            self.total = [(sx * w, sy * w) if weight != 1 else (sx.copy(), sy.copy()) for sx, sy in sigmas]
         else:
             for (tx, ty), (sx, sy) in zip(self.total, sigmas):
-                tx += sx
-                ty += sy
-        self.count += 1
+                if weight == 1:
+                    tx += sx
+                    ty += sy
+                else:
+                    tx += w * sx
+                    ty += w * sy
+        self.count += weight
 
     def mean(self) -> Sigmas:
-        k = np.float32(1.0 / max(self.count, 1))
+        k = np.float32(1.0 / max(self.count, 1e-12))
         return [(tx * k, ty * k) for tx, ty in self.total]
 
 

@@ -11,6 +11,9 @@ from asm.search import search
 from asm.shape_model import train_shape_model
 from facetex.mirror import mirror_points
 from facetex import align
+from facetex.layout import load_layout
+
+PUPILS = load_layout("frl_189").pupils
 from facetex.errors import FacetexError
 from facetex.face import read_face
 from facetex.layout import load_layout
@@ -145,10 +148,10 @@ def test_search_converges_from_a_displaced_start(split_model, test_faces):
     ipd = np.hypot(*(truth[1] - truth[0]))
     c, s = np.cos(0.15), np.sin(0.15)
     start = (true_pose[0] @ (1.1 * np.array([[c, -s], [s, c]])), true_pose[1] + [0.15 * ipd, -0.1 * ipd])
-    start_nme = nme(align.apply(start, split_model.shape.mean), truth)
+    start_nme = nme(align.apply(start, split_model.shape.mean), truth, PUPILS)
     found, _ = search(split_model, face.pixels(), start)
     assert start_nme > 0.12
-    assert nme(found, truth) < 0.06
+    assert nme(found, truth, PUPILS) < 0.06
 
 
 def test_london_split_accuracy(split_model, test_faces):
@@ -173,7 +176,7 @@ def test_robust_to_rotation_and_size(split_model, test_faces, kind):
             M = np.array([[0.33, 0, 150.0], [0, 0.33, 60.0]])
             size = (640, 640)
         moved = cv2.warpAffine(img, M, size, flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
-        errors.append(nme(asm.delineate(moved, split_model).points, pts @ M[:, :2].T + M[:, 2]))
+        errors.append(nme(asm.delineate(moved, split_model).points, pts @ M[:, :2].T + M[:, 2], PUPILS))
     assert np.mean(errors) <= 0.056 and max(errors) <= FAILURE_NME
 
 
@@ -185,11 +188,11 @@ def test_no_face_is_a_clear_error(split_model):
 def test_known_pupils_start(split_model, test_faces):
     face = test_faces[2]
     found = asm.delineate(face.pixels(), split_model, pupils=face.points[:2]).points
-    assert nme(found, face.points) < 0.06
+    assert nme(found, face.points, PUPILS) < 0.06
 
 
 def test_shipped_default_model_loads_and_delineates(test_faces):
     model = asm.load_model()
     assert model.layout.n_points == 189 and model.training["faces"] == 102
     found = asm.delineate(test_faces[0].pixels(), model).points
-    assert nme(found, test_faces[0].points) < 0.06  # (it has seen this face: a sanity check only)
+    assert nme(found, test_faces[0].points, PUPILS) < 0.06  # (it has seen this face: a sanity check only)

@@ -142,9 +142,10 @@ def test_refuses_to_overwrite_an_input(faces, tmp_path, capsys):
 
 def test_skip_bad_averages_the_rest(faces, tmp_path, capsys):
     (tmp_path / "f2.tem").write_text("garbage\n")
-    code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png", "--skip-bad")
+    code, out, err = run(capsys, "average", *faces, "-o", tmp_path / "o.png", "--skip-bad")
     assert code == 0 and "skipped" in err and "f2.tem" in err
-    assert "averaged 3 faces" in capsys.readouterr().out or (tmp_path / "o.png").exists()
+    assert "averaged 3 faces" in out
+    assert read_tem(tmp_path / "o.tem").n_points == 25
 
 
 def test_bad_option_is_a_usage_error(capsys):
