@@ -62,12 +62,13 @@ def _outlines(text: str | None) -> list[list[int]]:
 
 # --------------------------------------------------------------------------- running a verb
 
-def _run(args, make, desc: str) -> int:
-    """Read the FACEs, apply ``make(face) -> Face`` to each, write the results; report."""
+def _run(args, make, desc: str, faces=None) -> int:
+    """Read the FACEs (unless given), apply ``make(face) -> Face`` to each, write the results; report."""
     from .batch import read_faces
     from .face import write_face
 
-    faces = read_faces(args.faces, skip_bad=args.skip_bad, layout=args.layout)
+    if faces is None:
+        faces = read_faces(args.faces, skip_bad=args.skip_bad, layout=args.layout)
     outs = _outputs(args, faces)
 
     def one(job):
@@ -203,9 +204,9 @@ def _size_arg(text):
 
 def cmd_align(args) -> int:
     from .batch import read_faces
-    from .face import read_face, write_face
+    from .face import read_face
     from .fill import parse_fill
-    from .geometry import align, align_faces
+    from .geometry import align, set_aligner
 
     fill = parse_fill(args.fill)
     size = _size_arg(args.size)
@@ -222,13 +223,11 @@ def cmd_align(args) -> int:
             to = [v[i:i + 2] for i in range(0, len(v), 2)]
         if ref is not None:
             args._extra_inputs = [ref.path]
-        return _run(args, lambda f: align(f, to=to, points=points, reference=ref, size=size, fill=fill), "align")
-    # The whole set aligned together: the targets depend on every face.
-    results = align_faces(faces, method="procrustes" if args.procrustes else "two-point", size=size, fill=fill)
-    outs = _outputs(args, faces)
-    _finish(args, lambda job: write_face(job[1], job[0]), list(zip(results, outs)),
-            [f.path.name for f in faces], "align", outs)
-    return 0
+        return _run(args, lambda f: align(f, to=to, points=points, reference=ref, size=size, fill=fill), "align",
+                    faces)
+    # The whole set aligned together: the targets come from every face's template.
+    aligner = set_aligner(faces, method="procrustes" if args.procrustes else "two-point", size=size, fill=fill)
+    return _run(args, aligner, "align", faces)
 
 
 def cmd_crop(args) -> int:

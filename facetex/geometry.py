@@ -183,14 +183,15 @@ def align(face: Face, *, to=None, points: Sequence[int] | None = None, reference
     return affine(face, M, size, fill)
 
 
-def align_faces(faces: Sequence[Face], *, method: str = "two-point", size: tuple[int, int] | None = None,
-                fill="white") -> list[Face]:
-    """Align a set of faces to each other.
+def set_aligner(faces: Sequence[Face], *, method: str = "two-point", size: tuple[int, int] | None = None,
+                fill="white"):
+    """A function ``face -> aligned face`` that aligns each of ``faces`` to the set.
 
     ``method``: ``"two-point"``: each face's pupils moved exactly onto the
     set's mean pupil positions; ``"procrustes"``: each face moved by the
     least-squares similarity (all points) onto the set's Procrustes mean.
-    Output size: ``size`` or the first face's.
+    Output size: ``size`` or the first face's. The targets come from the
+    templates alone, so the faces' pixels are read one at a time.
     """
     faces = list(faces)
     check_compatible(faces)
@@ -199,8 +200,15 @@ def align_faces(faces: Sequence[Face], *, method: str = "two-point", size: tuple
     if method == "two-point":
         pupils = list(faces[0].require_layout("pupil alignment").require_pupils())
         target = shapes[:, pupils].mean(axis=0)
-        return [align(f, to=target, points=pupils, size=size, fill=fill) for f in faces]
+        return lambda f: align(f, to=target, points=pupils, size=size, fill=fill)
     if method == "procrustes":
         mean = _align.procrustes(shapes)
-        return [affine(f, _similarity_matrix(_align.similarity_fit(f.points, mean)), size, fill) for f in faces]
+        return lambda f: affine(f, _similarity_matrix(_align.similarity_fit(f.points, mean)), size, fill)
     raise FacetexError(f"unknown alignment {method!r} (use two-point or procrustes)")
+
+
+def align_faces(faces: Sequence[Face], *, method: str = "two-point", size: tuple[int, int] | None = None,
+                fill="white") -> list[Face]:
+    """Align a set of faces to each other (see :func:`set_aligner`)."""
+    aligner = set_aligner(faces, method=method, size=size, fill=fill)
+    return [aligner(f) for f in faces]
