@@ -5,9 +5,11 @@ from coarse to fine, iterate:
 
 1. resample the image into the canonical frame of the current estimate
    (:mod:`asm.frame`): the shape is upright at the level's scale;
-2. for every point, score candidate positions along its normal (or on a 2-D
-   grid for points on no line) by the Mahalanobis distance of their profile
-   to the trained one, and suggest the best;
+2. for every point, suggest a position: with the gradient-histogram model
+   (the default), the current position plus the displacement its regressor
+   predicts from the descriptor there; with the classic profile model, the
+   best candidate along its normal (or on a 2-D grid for points on no line)
+   by the Mahalanobis distance of its profile to the trained one;
 3. fit pose and shape parameters to the suggestions
    (:meth:`asm.shape_model.ShapeModel.fit`), with the parameters constrained;
 

@@ -3,8 +3,11 @@
 1. Shapes (and, with ``mirror``, their left-right mirror images, using the
    layout's mirror pairs) -> Procrustes + PCA shape model.
 2. For every training face and level: the face resampled into the canonical
-   frame of its *true* pose, the descriptor of every point sampled there ->
-   mean and inverse covariance per point and level.
+   frame of its *true* pose. With the classic profile model, the profile of
+   every point sampled there -> mean and inverse covariance per point and
+   level; with the gradient-histogram model (the default), descriptors at
+   randomly perturbed poses -> a ridge regression per point and level from
+   descriptor to displacement (:mod:`asm.descriptors`).
 3. The face detector run on every training image -> the average relation
    between the detector's box and the true pose (scale and offset), used to
    initialise the search.

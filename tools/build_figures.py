@@ -1,0 +1,63 @@
+"""Rebuild the README's figures from material that ships with facetex (no shared data needed).
+
+    python tools/build_figures.py        # docs/verbs.png
+
+The subject is scikit-image's ``data.astronaut()`` (Eileen Collins, NASA,
+public domain), delineated by the shipped model; the norm and the continuum's
+second face are the shipped young prototype (see training_templates/NOTICE).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from facetex.demo import demo_subject, shipped_prototype  # noqa: E402
+from facetex.figures import contact_sheet, draw_template, label_image  # noqa: E402
+from facetex.geometry import align, crop, rotate  # noqa: E402
+from facetex.imageio import write_image  # noqa: E402
+from facetex.masks import mask  # noqa: E402
+from facetex.mirror import mirror, symmetrise  # noqa: E402
+from facetex.morph import caricature, continuum  # noqa: E402
+
+
+def build_verbs() -> Path:
+    face = demo_subject()
+    young = shipped_prototype("young_textured")
+    # A head-and-shoulders frame around the face, as the verbs below see it.
+    lo, hi = face.points.min(axis=0), face.points.max(axis=0)
+    pad = 0.35 * (hi - lo)
+    x0, y0 = np.maximum(lo - pad, 0).astype(int)
+    x1, y1 = np.minimum(hi + pad, np.array(face.size[::-1]) - 1).astype(int)
+    face = crop(face, x0, y0, x1 - x0, y1 - y0)
+    i, j = face.layout.pupils
+    h, w = face.size
+    frames = continuum(face, young, steps=3)
+    tiles = [
+        ("original", face),
+        ("mirror", mirror(face)),
+        ("symmetrise", symmetrise(face)),
+        ("symmetrise --colour 0", symmetrise(face, 1.0, 0.0)),
+        ("caricature --amount 0.5", caricature(face, young, 0.5)),
+        ("continuum, mid-way", frames[1]),
+        ("mask face,neck,ears", mask(face, ["face", "neck", "ears"])),
+        ("mask --fill patch --feather 8", mask(face, ["face"], fill="patch", feather=8)),
+        ("align --to (pupils level)", align(face, to=[(0.38 * w, 0.45 * h), (0.62 * w, 0.45 * h)])),
+        ("rotate --degrees 15", rotate(face, 15.0, about="face")),
+        ("draw", face.evolve(image=draw_template(face.image, face.template))),
+        ("label", face.evolve(image=label_image(face.image, "stimulus 01", position="bottom", colour=(1, 1, 1)))),
+    ]
+    out = ROOT / "docs" / "verbs.png"
+    out.parent.mkdir(exist_ok=True)
+    sheet = contact_sheet([t.pixels() for _, t in tiles], [n for n, _ in tiles], columns=6, tile_height=240)
+    write_image(out, sheet)
+    return out
+
+
+if __name__ == "__main__":
+    print(f"wrote {build_verbs()}")
