@@ -23,7 +23,7 @@ import math
 
 import numpy as np
 
-from facetex import align
+from facetex import alignment as align
 
 from .appearance import normals, profiles_1d, profiles_2d
 from .descriptors import RegressionModel

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from facetex import align
+from facetex import alignment as align
 
 #: Default fraction of the shape variance kept by the modes (asm.Settings uses these).
 VARIANCE_KEPT = 0.95

@@ -22,7 +22,7 @@ from typing import Sequence
 
 import numpy as np
 
-from facetex import align
+from facetex import alignment as align
 from facetex.errors import FacetexError
 from facetex.face import Face
 from facetex.layout import Layout

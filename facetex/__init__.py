@@ -7,7 +7,7 @@ Points are ``(x, y)`` pixels, origin top-left (as in ``.tem`` files); images
 are float32 RGB in [0, 1].
 """
 
-from .align import mean_shape, procrustes, similarity_fit
+from .alignment import mean_shape, procrustes, similarity_fit
 from .errors import FacetexError
 from .face import Face, read_face, write_face
 from .imageio import read_image, write_image

@@ -16,7 +16,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
-from . import align as _align
+from . import alignment as _align
 from .errors import FacetexError
 from .face import Face, check_compatible, scale_points
 from .fill import fill_colour

@@ -20,7 +20,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import align as _align
+from . import alignment as _align
 from .errors import FacetexError
 from .face import Face, check_compatible, resized, scale_points
 from .options import TextureOptions, WarpOptions

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import align
+from . import alignment as align
 from .errors import FacetexError
 from .face import Face, check_compatible
 from .options import TextureOptions, WarpOptions, check_amount

@@ -30,7 +30,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 
-from . import align
+from . import alignment as align
 
 ANCHORS_PER_SIDE = 8
 SMOOTH_ROUNDS = 20

@@ -10,7 +10,7 @@ from asm.evaluate import FAILURE_NME, evaluate, nme
 from asm.search import search
 from asm.shape_model import train_shape_model
 from facetex.mirror import mirror_points
-from facetex import align
+from facetex import alignment as align
 from facetex.layout import load_layout
 
 PUPILS = load_layout("frl_189").pupils

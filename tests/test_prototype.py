@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex import align
+from facetex import alignment as align
 from facetex.face import Face, read_face
 from facetex.prototype import average
 from facetex.template import Template, interocular_distance

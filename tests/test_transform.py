@@ -1,7 +1,7 @@
 import numpy as np
 
 from conftest import grid_points, smooth_image
-from facetex import align
+from facetex import alignment as align
 from facetex.face import Face
 from facetex.template import Template
 from facetex.transform import transform, transformed_shape

@@ -189,7 +189,7 @@ def test_loop_visits_every_face_once():
 
 
 def test_caricature_moves_away_from_the_norm(any_face):
-    from facetex.align import fit_onto
+    from facetex.alignment import fit_onto
 
     norm = symmetrise(any_face, 1.0, 1.0)  # a different face of the same layout
     k = 0.5

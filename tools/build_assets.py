@@ -21,7 +21,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from facetex.align import fit_onto, procrustes  # noqa: E402
+from facetex.alignment import fit_onto, procrustes  # noqa: E402
 from facetex.template import read_tem  # noqa: E402
 
 OUT = ROOT / "training_templates"
