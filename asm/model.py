@@ -137,27 +137,57 @@ class ASMModel:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "ASMModel":
-        """Read a model file written by :meth:`save` (no pickle)."""
+        """Read a model file written by :meth:`save` (no pickle).
+
+        Any problem (missing, truncated, not a model, a missing or malformed
+        entry, inconsistent sizes) is one :class:`FacetexError` naming the file.
+        """
+        import zipfile
+        import zlib
+
         path = Path(path)
         try:
             with np.load(path, allow_pickle=False) as z:
                 a = {k: z[k] for k in z.files}
         except FileNotFoundError:
             raise FacetexError("model file not found", path) from None
-        except (OSError, ValueError) as exc:
-            raise FacetexError(f"not a facetex model file ({exc})", path) from None
+        except IsADirectoryError:
+            raise FacetexError("model file is a folder", path) from None
+        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
+            raise FacetexError(f"not a facetex model file, or damaged ({type(exc).__name__})", path) from None
         if str(a.get("format", "")) != FORMAT:
             raise FacetexError(f"not a {FORMAT} model file", path)
+        try:
+            model = cls._from_arrays(a)
+        except KeyError as exc:
+            raise FacetexError(f"malformed model file (entry {exc.args[0]!r} is missing)", path) from None
+        except (ValueError, TypeError, IndexError, AttributeError, FacetexError) as exc:
+            reason = exc.reason if isinstance(exc, FacetexError) else str(exc) or type(exc).__name__
+            raise FacetexError(f"malformed model file ({reason})", path) from None
+        return model
+
+    @classmethod
+    def _from_arrays(cls, a: dict) -> "ASMModel":
         settings = Settings.from_dict(json.loads(str(a["settings"])))
+        layout = Layout.from_dict(json.loads(str(a["layout"])))
+        shape = ShapeModel.from_arrays(a)
+        n, k = layout.n_points, shape.n_modes
+        if shape.mean.shape != (n, 2) or shape.modes.shape != (k, 2 * n) or shape.variances.shape != (k,):
+            raise ValueError(f"shape model sizes do not match the layout's {n} points")
+        layout.require_pupils()
         profiles = []
-        for k in range(settings.levels):
-            if f"r{k}_weights" in a:
-                profiles.append(RegressionModel(a[f"r{k}_weights"].astype(np.float32), float(a[f"r{k}_cell"])))
+        for level in range(settings.levels):
+            if f"r{level}_weights" in a:
+                w = a[f"r{level}_weights"].astype(np.float32)
+                if w.ndim != 3 or w.shape[0] != n:
+                    raise ValueError(f"regressor of level {level} does not match the layout's {n} points")
+                profiles.append(RegressionModel(w, float(a[f"r{level}_cell"])))
                 continue
-            profiles.append(ProfileModel(a[f"p{k}_mean1"], a[f"p{k}_icov1"].astype(np.float32),
-                                         a[f"p{k}_mean2"], a[f"p{k}_icov2"].astype(np.float32),
-                                         int(a[f"p{k}_half"]), a[f"p{k}_has_normal"].astype(bool)))
-        return cls(layout=Layout.from_dict(json.loads(str(a["layout"]))), shape=ShapeModel.from_arrays(a),
-                   profiles=profiles, settings=settings, init_scale=float(a["init_scale"]),
-                   init_offset=np.asarray(a["init_offset"], dtype=np.float64),
-                   training=json.loads(str(a["training"])))
+            profiles.append(ProfileModel(a[f"p{level}_mean1"], a[f"p{level}_icov1"].astype(np.float32),
+                                         a[f"p{level}_mean2"], a[f"p{level}_icov2"].astype(np.float32),
+                                         int(a[f"p{level}_half"]), a[f"p{level}_has_normal"].astype(bool)))
+        offset = np.asarray(a["init_offset"], dtype=np.float64)
+        if offset.shape != (2,) or not np.isfinite(offset).all() or not np.isfinite(float(a["init_scale"])):
+            raise ValueError("initial pose entries are malformed")
+        return cls(layout=layout, shape=shape, profiles=profiles, settings=settings,
+                   init_scale=float(a["init_scale"]), init_offset=offset, training=json.loads(str(a["training"])))

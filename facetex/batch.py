@@ -68,22 +68,28 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
                warn: Callable[[str], None] | None = None):
     """The :class:`~facetex.face.Face` of every input (templates read and checked, pixels on disk).
 
-    Every bad face is reported through ``warn``; then, unless ``skip_bad``,
-    :class:`FacetexError` says how many were unusable.
+    With ``skip_bad`` every bad face is reported through ``warn`` and left
+    out. Otherwise one bad face raises its own :class:`FacetexError`; several
+    are each reported, then one error says how many.
     """
     from .face import read_face
 
     warn = warn or _stderr
     paths = expand_inputs(paths, with_template=True, warn=warn)
-    faces, bad = [], 0
+    faces, bad = [], []
     for p in paths:
         try:
             faces.append(read_face(p, layout=layout))
         except FacetexError as exc:
-            bad += 1
-            warn(f"{'skipped' if skip_bad else 'error'}: {exc}")
+            bad.append(exc)
+            if skip_bad:
+                warn(f"skipped: {exc}")
     if bad and not skip_bad:
-        raise FacetexError(f"{bad} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
+        if len(bad) == 1:
+            raise FacetexError(f"{bad[0].reason} (pass --skip-bad to go on without it)", bad[0].path)
+        for exc in bad:
+            warn(f"error: {exc}")
+        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
     return faces
 
 
@@ -160,6 +166,8 @@ class Report:
     failed: list = field(default_factory=list)
 
     def raise_if_failed(self, total: int) -> None:
+        if self.failed and total == 1:  # one item: its own message is the whole story
+            raise FacetexError(self.failed[0][1])
         if self.failed:
             raise FacetexError(f"{len(self.failed)} of {total} items failed")
 
@@ -169,7 +177,8 @@ def run_each(fn: Callable, items: Sequence, *, names: Sequence[str] | None = Non
     """Call ``fn(item)`` for every item on all cores; a :class:`FacetexError` fails that item only.
 
     Failures are reported through ``warn`` as they happen (one line each,
-    naming the item) and listed in the returned :class:`Report`.
+    naming the item; not for a batch of one, whose error is raised by
+    :meth:`Report.raise_if_failed`) and listed in the returned :class:`Report`.
     """
     warn = warn or _stderr
     names = list(names) if names is not None else [str(i) for i in items]
@@ -191,5 +200,6 @@ def run_each(fn: Callable, items: Sequence, *, names: Sequence[str] | None = Non
             report.done += 1
         else:
             report.failed.append((name, problem))
-            warn(f"error: {problem}")
+            if len(items) > 1:
+                warn(f"error: {problem}")
     return report

@@ -93,7 +93,8 @@ def cmd_average(args) -> int:
     t0 = time.perf_counter()
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
                     texture_options=from_arguments(TextureOptions, args),
-                    warp_options=from_arguments(WarpOptions, args), workers=args.workers, progress=True)
+                    warp_options=from_arguments(WarpOptions, args), workers=args.workers, progress=True,
+                    skip_bad=args.skip_bad, warn=_warn)
     write_face(out_img, proto)
     _report(args, f"averaged {len(faces)} faces into {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -280,6 +281,10 @@ def _add_layout(p: argparse.ArgumentParser) -> None:
                    help="template layout: frl_189, frl_179 or a layout .json (default: by point count)")
 
 
+def _warn(line: str) -> None:
+    print(f"facetex: {line}", file=sys.stderr)
+
+
 def _report(args, line: str) -> None:
     if not getattr(args, "quiet", False):
         print(line)
@@ -289,6 +294,8 @@ def _report(args, line: str) -> None:
 
 def _add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("-q", "--quiet", action="store_true", help="print nothing on success")
+    p.add_argument("--max-pixels", type=int, default=None, metavar="N",
+                   help="refuse images larger than N pixels (default 80 million, or $FACETEX_MAX_PIXELS)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -392,10 +399,18 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    if getattr(args, "max_pixels", None):
+        from . import imageio
+
+        imageio.MAX_PIXELS = args.max_pixels
     try:
         return int(args.func(args) or 0)
     except FacetexError as exc:
         print(f"facetex: error: {exc}", file=sys.stderr)
+        return 1
+    except OSError as exc:  # the last line of defence: any file-system error is one line, never a traceback
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        print(f"facetex: error: {where}{exc.strerror or exc}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
         print("facetex: interrupted", file=sys.stderr)

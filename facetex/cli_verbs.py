@@ -75,7 +75,7 @@ def _run(args, make, desc: str, faces=None) -> int:
         face, out = job
         write_face(out, make(face))
 
-    _finish(args, one, list(zip(faces, outs)), [f.path.name for f in faces], desc, outs)
+    _finish(args, one, list(zip(faces, outs)), [str(f.path) for f in faces], desc, outs)
     return 0
 
 

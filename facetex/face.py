@@ -98,22 +98,44 @@ class Face:
         return self.template.points
 
 
-def image_size(path: str | os.PathLike) -> tuple[int, int]:
-    """``(height, width)`` of an image file, from its header when possible."""
-    try:
-        from PIL import Image  # header only, no decoding
+#: A face image needs at least this many pixels on each side.
+MIN_SIDE = 16
 
-        with Image.open(path) as im:
-            w, h = im.size
-        return h, w
-    except Exception:  # not a format Pillow knows: decode it
+
+def image_size(path: str | os.PathLike) -> tuple[int, int]:
+    """``(height, width)`` of an image file, from its header when possible (checked against the size limit)."""
+    from .imageio import check_size, header_size
+
+    path = Path(path)
+    if not path.is_file():
+        raise FacetexError("image not found" if not path.exists() else "not a file", path)
+    try:
+        size = header_size(path)
+    except OSError as exc:
+        raise FacetexError(f"cannot read image ({exc.strerror})", path) from None
+    if size is None:  # not a format Pillow knows: decode it
         return read_image(path).shape[:2]
+    check_size(size, path)
+    return size
+
+
+def check_face_size(size: tuple[int, int], path: str | os.PathLike) -> None:
+    """:class:`FacetexError` for an image under :data:`MIN_SIDE` pixels on a side."""
+    h, w = size
+    if min(h, w) < MIN_SIDE:
+        raise FacetexError(f"image is {w} x {h} pixels; a face image needs at least {MIN_SIDE} on each side",
+                           path)
 
 
 def check_points(template: Template, size: tuple[int, int], path: str | os.PathLike) -> None:
-    """Raise :class:`FacetexError` if a point lies far outside an image of ``size`` (h, w)."""
+    """Raise :class:`FacetexError` if the template does not fit an image of ``size`` (h, w).
+
+    Refused: points that all (nearly) coincide, and a point far outside the image.
+    """
     h, w = size
     p = template.points
+    if len(p) > 1 and np.ptp(p, axis=0).max() < 1.0:
+        raise FacetexError("the template's points all coincide (within a pixel)", path)
     mx, my = OUTSIDE_TOLERANCE * w, OUTSIDE_TOLERANCE * h
     bad = (p[:, 0] < -mx) | (p[:, 0] > w - 1 + mx) | (p[:, 1] < -my) | (p[:, 1] > h - 1 + my)
     if bad.any():
@@ -146,9 +168,11 @@ def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None 
                            f"{lay.n_points}", tem_path)
     if load:
         img = read_image(image_path)
+        check_face_size(img.shape[:2], image_path)
         check_points(template, img.shape[:2], tem_path)
         return Face(template, img, image_path, layout=lay)
     size = image_size(image_path)
+    check_face_size(size, image_path)
     check_points(template, size, tem_path)
     return Face(template, None, image_path, size, lay)
 

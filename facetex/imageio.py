@@ -26,28 +26,107 @@ import numpy as np
 
 from .errors import FacetexError
 
-#: Images above this many pixels are refused (a 1350 x 1350 photo is 1.8 MP).
-MAX_PIXELS = 80_000_000
+#: Images above this many pixels are refused, from the header, before any
+#: decoding (a 1350 x 1350 photo is 1.8 MP). Raise it with the environment
+#: variable ``FACETEX_MAX_PIXELS`` or the command-line option ``--max-pixels``.
+MAX_PIXELS = int(os.environ.get("FACETEX_MAX_PIXELS", "80000000"))
 
 _WRITE_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
+
+
+def header_size(source) -> tuple[int, int] | None:
+    """``(height, width)`` from an image's header (a path or a file object), without decoding; None if unknown."""
+    import warnings
+
+    from PIL import Image
+
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # Pillow's own bomb warning: we apply MAX_PIXELS ourselves
+            with Image.open(source) as im:
+                w, h = im.size
+        return h, w
+    except Image.DecompressionBombError:
+        return (MAX_PIXELS + 1, 1)  # beyond Pillow's own hard limit: certainly beyond ours
+    except Exception:  # not a format Pillow knows
+        return None
+
+
+def check_size(size: tuple[int, int], path) -> None:
+    """:class:`FacetexError` unless an image of ``size`` (h, w) is within :data:`MAX_PIXELS`."""
+    h, w = size
+    if h <= 0 or w <= 0:
+        raise FacetexError(f"image header gives an empty size ({w} x {h})", path)
+    if h * w > MAX_PIXELS:
+        raise FacetexError(f"image is {w} x {h} pixels, over the limit of {MAX_PIXELS:,} (raise it with "
+                           "--max-pixels or FACETEX_MAX_PIXELS)", path)
+
+
+def _check_structure(data: bytes, path) -> None:
+    """Refuse truncated or damaged PNG and JPEG files before the decoder sees (and prints about) them."""
+    import zlib
+
+    if data[:8] == b"\x89PNG\r\n\x1a\n":
+        pos, n = 8, len(data)
+        while True:
+            if pos + 12 > n:
+                raise FacetexError("image file is truncated (PNG ends early)", path)
+            length = int.from_bytes(data[pos:pos + 4], "big")
+            kind = data[pos + 4:pos + 8]
+            end = pos + 12 + length
+            if end > n:
+                raise FacetexError("image file is truncated (PNG ends early)", path)
+            crc = int.from_bytes(data[end - 4:end], "big")
+            if zlib.crc32(data[pos + 4:end - 4]) != crc:
+                raise FacetexError(f"image file is damaged (PNG chunk {kind.decode('latin-1')!r} fails its "
+                                   "checksum)", path)
+            if kind == b"IEND":
+                return
+            pos = end
+    if data[:2] == b"\xff\xd8" and b"\xff\xd9" not in data[-65536:]:
+        raise FacetexError("image file is truncated (JPEG has no end marker)", path)
+
+
+def read_bytes(path: str | os.PathLike, what: str = "image") -> bytes:
+    """The bytes of a file, or one :class:`FacetexError` naming it (missing, a folder, unreadable)."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as fh:
+            return fh.read()
+    except FileNotFoundError:
+        raise FacetexError(f"{what} not found", path) from None
+    except IsADirectoryError:
+        raise FacetexError(f"{what} is a folder, not a file", path) from None
+    except OSError as exc:
+        raise FacetexError(f"cannot read {what} ({exc.strerror})", path) from None
 
 
 def read_image(path: str | os.PathLike) -> np.ndarray:
     """Read an image file as float32 RGB in [0, 1], shape ``(height, width, 3)``.
 
-    Raises :class:`FacetexError` naming the file if it is missing, not an
-    image, or larger than :data:`MAX_PIXELS`.
+    The size is read from the header first: an image over :data:`MAX_PIXELS`
+    (a decompression bomb, a lying header) is refused before any decoding,
+    and truncated or damaged PNG and JPEG files before the decoder runs.
+    Raises :class:`FacetexError` naming the file if it is missing,
+    unreadable, not an image, damaged or too large.
     """
+    import io
+
     path = Path(path)
-    if not path.is_file():
-        raise FacetexError("image not found" if not path.exists() else "not a file", path)
-    data = np.fromfile(path, dtype=np.uint8)  # fromfile + imdecode: non-ASCII paths work
-    raw = cv2.imdecode(data, cv2.IMREAD_UNCHANGED) if data.size else None
+    data = read_bytes(path)
+    if not data:
+        raise FacetexError("image file is empty", path)
+    size = header_size(io.BytesIO(data))
+    if size is not None:
+        check_size(size, path)
+    _check_structure(data, path)
+    raw = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise FacetexError("cannot read image (not an image file, or corrupt)", path)
-    if raw.shape[0] * raw.shape[1] > MAX_PIXELS:
-        raise FacetexError(
-            f"image is too large ({raw.shape[1]} x {raw.shape[0]} pixels; limit {MAX_PIXELS:,})", path)
+    check_size(raw.shape[:2], path)
+    if size is not None and tuple(raw.shape[:2]) != tuple(size):
+        raise FacetexError(f"image decodes to {raw.shape[1]} x {raw.shape[0]} pixels but its header says "
+                           f"{size[1]} x {size[0]} (damaged file?)", path)
     return to_float_rgb(raw, path)
 
 
@@ -181,17 +260,48 @@ def atomic_write_files(files: dict) -> None:
             except OSError as exc:
                 raise FacetexError(f"cannot write ({exc.strerror})", path) from None
         done: list[Path] = []
-        try:
-            for tmp, path in temps:
-                os.replace(tmp, path)
-                done.append(path)
-        except OSError as exc:
-            for p in done:
-                _remove(str(p))
-            raise FacetexError(f"cannot write ({exc.strerror})", path) from None
+        # Another facetex process writing the same outputs waits here, so a
+        # pair always comes from one writer (never its image and our .tem).
+        with _folder_locks({p.parent for _, p in temps}):
+            try:
+                for tmp, path in temps:
+                    os.replace(tmp, path)
+                    done.append(path)
+            except OSError as exc:
+                for p in done:
+                    _remove(str(p))
+                raise FacetexError(f"cannot write ({exc.strerror})", path) from None
     finally:
         for tmp, _ in temps:
             _remove(tmp)
+
+
+class _folder_locks:
+    """Exclusive ``flock`` on each folder (a directory descriptor: no lock files to leave behind)."""
+
+    def __init__(self, folders):
+        self.folders = sorted({str(Path(f) if str(f) else Path(".")) for f in folders})
+        self.fds: list[int] = []
+
+    def __enter__(self):
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: renames are still atomic one by one
+            return self
+        for f in self.folders:
+            try:
+                fd = os.open(f, os.O_RDONLY)
+            except OSError:
+                continue
+            self.fds.append(fd)
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        return self
+
+    def __exit__(self, *exc):
+        for fd in self.fds:
+            os.close(fd)  # closing releases the lock
+        self.fds = []
+        return False
 
 
 def remove_stale_temporaries(folder: str | os.PathLike) -> int:

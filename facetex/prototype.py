@@ -55,7 +55,7 @@ ALIGNMENTS = ("procrustes", "two-point", "none")
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
             texture: bool = False, texture_options: TextureOptions | None = None,
             warp_options: WarpOptions | None = None, workers: int | None = None,
-            progress: bool = False) -> Face:
+            progress: bool = False, skip_bad: bool = False, warn=None) -> Face:
     """The prototype of ``faces``: shape and colour (eq. 1-3), optionally texture (eq. 6-8).
 
     Parameters
@@ -79,6 +79,11 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         Threads for the per-face work (default: all CPUs).
     progress : bool
         Show a progress bar on a terminal.
+    skip_bad : bool
+        A member whose pixels cannot be used (unreadable or damaged image,
+        changed size) is left out, reported through ``warn``, and the
+        prototype is made again from the others (so its shape is not in the
+        mean either). Otherwise the first such face raises :class:`FacetexError`.
 
     Returns
     -------
@@ -102,17 +107,33 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     levels = default_levels(size)
 
     def warp_member(face: Face):
-        face = resized(face, size)
-        warped = mesh.warp(face.pixels(), densify(face.points, lines, k))
+        try:
+            face = resized(face, size)
+            warped = mesh.warp(face.pixels()[:, :, :3], densify(face.points, lines, k))
+        except FacetexError as exc:
+            if not skip_bad:
+                raise
+            return face, exc
         sigmas = smoothed_magnitudes(texture_signal(warped, topt.channels), levels) if texture else None
         return warped, sigmas
 
     total = np.zeros(size + (3,), dtype=np.float32)
     member_sigma = SigmaSum()
+    bad = []
     for warped, sigmas in track(imap(warp_member, faces, workers), len(faces), "average", progress):
+        if isinstance(sigmas, FacetexError):
+            bad.append(warped)
+            (warn or (lambda m: None))(f"skipped: {sigmas}")
+            continue
         total += warped
         if texture:
             member_sigma.add(sigmas)
+    if bad:
+        rest = [f for f in faces if all(f is not b for b in bad)]
+        if not rest:
+            raise FacetexError("no usable faces left to average")
+        return average(rest, align=align, resize=resize, texture=texture, texture_options=topt,
+                       warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn)
     total *= np.float32(1.0 / len(faces))
     template = faces[0].template.with_points(mean)
     layout = faces[0].layout

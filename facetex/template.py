@@ -16,14 +16,19 @@ The ``.tem`` layout (Psychomorph / WebMorph)::
     0 0                 ...       the point indices
     ...
 
-Readers tolerate trailing extra lines; :func:`write_tem` writes exactly the
-layout above, so reading then writing an unmodified file reproduces it.
+Readers tolerate a UTF-8 byte-order mark, CRLF or bare-CR line ends, tabs or
+spaces, and anything after the line definitions. A template read from a file
+remembers that file's text (:class:`TemSource`), so writing it back
+reproduces the file byte for byte when nothing changed, and otherwise keeps
+every unmoved point's original number text, the separators, the line ends
+and any trailing content; new templates are written in the layout above.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -41,6 +46,22 @@ class Line:
 
 
 @dataclass(frozen=True, eq=False)
+class TemSource:
+    """The text a template was read from, kept so that writing it back changes only what moved.
+
+    ``rows`` are the file's rows with their line ends; ``point_rows`` the
+    index of each point's row; ``tail_start`` the first row after the
+    points; ``points`` and ``lines`` what those rows parsed to.
+    """
+
+    rows: tuple[str, ...]
+    point_rows: tuple[int, ...]
+    tail_start: int
+    points: np.ndarray
+    lines: tuple
+
+
+@dataclass(frozen=True, eq=False)
 class Template:
     """The delineation of one face.
 
@@ -52,11 +73,14 @@ class Template:
         The template's contours (may be empty).
     names : tuple of str, optional
         A name per point, when known.
+    source : TemSource, optional
+        The ``.tem`` text it was read from (see :func:`format_tem`).
     """
 
     points: np.ndarray
     lines: tuple[Line, ...] = ()
     names: tuple[str, ...] | None = None
+    source: TemSource | None = None
 
     def __post_init__(self):
         pts = np.array(self.points, dtype=np.float64)
@@ -75,7 +99,7 @@ class Template:
         points = np.asarray(points, dtype=np.float64)
         if points.shape != self.points.shape:
             raise ValueError(f"expected points of shape {self.points.shape}, got {points.shape}")
-        return Template(points, self.lines, self.names)
+        return Template(points, self.lines, self.names, self.source)
 
     def subset(self, keep: np.ndarray | list[int]) -> "Template":
         """The template restricted to the points ``keep`` (in that order).
@@ -103,7 +127,9 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
     text is malformed, truncated, has non-finite coordinates or line indices out
     of range.
     """
-    rows = text.splitlines()
+    raw = text.splitlines(keepends=True)
+    rows = [r.lstrip("\ufeff") if k == 0 else r for k, r in enumerate(raw)]
+    rows = [r.rstrip("\r\n") for r in rows]
     pos = 0
 
     def fail(msg: str) -> FacetexError:
@@ -128,9 +154,13 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
     n = read_int("the number of points")
     if n <= 0:
         raise fail(f"line 1: the number of points must be positive, found {n}")
+    if n > len(rows) - pos:  # checked before allocating: an absurd header costs nothing
+        raise fail(f"file ends too early: the header says {n} points but only {len(rows) - pos} lines follow")
     pts = np.empty((n, 2), dtype=np.float64)
+    point_rows = []
     for i in range(n):
         lineno, row = next_row()
+        point_rows.append(lineno - 1)
         parts = row.split()
         if len(parts) < 2:
             raise fail(f"line {lineno}: expected 'x y' for point {i}, found {row[:40]!r}")
@@ -143,6 +173,7 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
         raise FacetexError(f"point {int(np.argmax(bad))} has a NaN or infinite coordinate", path)
 
     lines: list[Line] = []
+    tail_start = pos
     # The line section is optional (a bare point list is a valid template).
     while pos < len(rows) and not rows[pos].strip():
         pos += 1
@@ -168,7 +199,9 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
                     f"line {k} refers to point {out[0]}, but the template has {n} points (0-{n - 1})", path)
             lines.append(Line(tuple(indices), bool(closed)))
     # Anything after the lines (point counts, names, comments) is tolerated.
-    return Template(pts, tuple(lines))
+    lines_t = tuple(lines)
+    source = TemSource(tuple(raw), tuple(point_rows), tail_start, pts.copy(), lines_t)
+    return Template(pts, lines_t, source=source)
 
 
 def read_tem(path: str | os.PathLike) -> Template:
@@ -180,12 +213,19 @@ def read_tem(path: str | os.PathLike) -> Template:
     """
     path = Path(path)
     try:
-        text = path.read_text(encoding="utf-8", errors="replace")
+        size = path.stat().st_size
+        if size > MAX_TEM_BYTES:
+            raise FacetexError(f"template file is {size / 1e6:.0f} MB; a .tem is a few kB (not a template?)", path)
+        with open(path, "rb") as fh:
+            data = fh.read()
     except FileNotFoundError:
         raise FacetexError("template not found", path) from None
+    except IsADirectoryError:
+        raise FacetexError("template is a folder, not a file", path) from None
     except OSError as exc:
         raise FacetexError(f"cannot read template ({exc.strerror})", path) from None
-    return parse_tem(text, path)
+    # newline="" semantics: keep \r\n and bare \r as they are, so writing back reproduces them.
+    return parse_tem(data.decode("utf-8", errors="replace"), path)
 
 
 # --------------------------------------------------------------------------- writing
@@ -196,14 +236,51 @@ def _format_number(v: float) -> str:
     return np.format_float_positional(float(v), trim="0")
 
 
-def format_tem(template: Template) -> str:
-    """The ``.tem`` text of ``template`` (the exact layout :func:`parse_tem` reads)."""
-    out = [str(template.n_points)]
-    out += [f"{_format_number(x)}\t{_format_number(y)}" for x, y in template.points]
-    out.append(str(len(template.lines)))
-    for line in template.lines:
+_POINT_ROW = re.compile(r"(\ufeff?\s*)(\S+)(\s+)(\S+)(.*)$", re.S)
+
+
+def _line_section(lines, nl: str) -> list[str]:
+    out = [str(len(lines))]
+    for line in lines:
         out += [str(int(line.closed)), str(len(line.indices)), " ".join(map(str, line.indices))]
-    return "\n".join(out) + "\n"
+    return [r + nl for r in out]
+
+
+def format_tem(template: Template) -> str:
+    """The ``.tem`` text of ``template``.
+
+    A template read from a file (``template.source``) keeps that file's text
+    wherever it still holds: every point that did not move keeps its row
+    exactly (number text, separators, line end), and the line section and
+    anything after it are kept while the lines are unchanged. Otherwise the
+    layout :func:`parse_tem` reads is written, with tab-separated shortest
+    round-trip numbers.
+    """
+    src = template.source
+    if src is None or len(src.point_rows) != template.n_points:
+        out = [str(template.n_points) + "\n"]
+        out += [f"{_format_number(x)}\t{_format_number(y)}\n" for x, y in template.points]
+        return "".join(out + _line_section(template.lines, "\n"))
+    rows = list(src.rows)
+    nl = next((r[len(r.rstrip("\r\n")):] for r in rows if r.endswith(("\n", "\r"))), "\n")
+    moved = np.flatnonzero((template.points != src.points).any(axis=1))
+    for i in moved:
+        k = src.point_rows[i]
+        body = rows[k].rstrip("\r\n")
+        ending = rows[k][len(body):]
+        lead, _, sep, _, rest = _POINT_ROW.match(body).groups()
+        x, y = template.points[i]
+        rows[k] = f"{lead}{_format_number(x)}{sep}{_format_number(y)}{rest}{ending}"
+    if template.lines != src.lines:
+        head = rows[:src.tail_start]
+        if head and not head[-1].endswith(("\n", "\r")):
+            head[-1] += nl
+        rows = head + _line_section(template.lines, nl)
+    return "".join(rows)
+
+
+#: A ``.tem`` is a few kilobytes; a file far larger than this is not one.
+MAX_TEM_BYTES = 50_000_000
 
 
 def write_tem(path: str | os.PathLike, template: Template) -> None:

@@ -69,3 +69,51 @@ def test_london_roundtrip_is_byte_exact(london, tmp_path):
         out = tmp_path / f.name
         write_tem(out, t)
         assert out.read_bytes() == f.read_bytes(), f.name
+
+
+# Other labs' .tem files: WebMorph and Psychomorph users' styles.
+STYLES = {
+    "integers": "3\n610 432\n611 433\n612 434\n1\n0\n3\n0 1 2\n",
+    "tabs and mixed precision": "3\n610.5\t432\n611.25\t433.125\n612\t434.0\n0\n",
+    "CRLF": "3\r\n610 432\r\n611 433\r\n612 434\r\n1\r\n1\r\n3\r\n0 1 2\r\n",
+    "bare CR": "3\r610 432\r611 433\r612 434\r0\r",
+    "no final newline": "3\n610 432\n611 433\n612 434\n0",
+    "trailing lines": "3\n610 432\n611 433\n612 434\n1\n0\n3\n0 1 2\n43\nsome note\n",
+    "BOM": "\ufeff3\n610 432\n611 433\n612 434\n0\n",
+    "points only": "3\n610 432\n611 433\n612 434\n",
+    "padded": "3\n  610   432  \n611 433\n612 434\n0\n",
+}
+
+
+@pytest.mark.parametrize("style", list(STYLES))
+def test_other_labs_tem_files_round_trip_byte_for_byte(tmp_path, style):
+    from facetex.template import format_tem, parse_tem
+
+    text = STYLES[style]
+    src = tmp_path / "in.tem"
+    src.write_bytes(text.encode("utf-8"))
+    t = read_tem(src)
+    write_tem(tmp_path / "out.tem", t)
+    assert (tmp_path / "out.tem").read_bytes() == src.read_bytes()
+    # Move one point: only its row changes, in the file's own style.
+    moved = t.points.copy()
+    moved[1] += [0.5, -1]
+    out = format_tem(t.with_points(moved))
+    assert np.allclose(parse_tem(out).points, moved)
+    before, after = text.splitlines(keepends=True), out.splitlines(keepends=True)
+    assert len(before) == len(after)
+    changed = [k for k, (a, b) in enumerate(zip(before, after)) if a != b]
+    assert len(changed) == 1
+    assert np.allclose([float(v) for v in after[changed[0]].split()[:2]], moved[1])
+    assert after[changed[0]][-1:] == before[changed[0]][-1:]  # same line end
+
+
+def test_absurd_point_count_is_refused_before_allocating(tmp_path):
+    import resource
+
+    p = tmp_path / "x.tem"
+    p.write_text("9999999999\n1 2\n")
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    with pytest.raises(FacetexError, match="9999999999 points"):
+        read_tem(p)
+    assert resource.getrusage(resource.RUSAGE_SELF).ru_maxrss - before < 50_000  # KiB
