@@ -103,19 +103,24 @@ MIN_SIDE = 16
 
 
 def image_size(path: str | os.PathLike) -> tuple[int, int]:
-    """``(height, width)`` of an image file, from its header when possible (checked against the size limit)."""
-    from .imageio import check_size, header_size
+    """``(height, width)`` of an image file from its header, without decoding.
+
+    Also refuses, cheaply, what would fail later: an image over the size
+    limit, and a truncated or damaged PNG or JPEG (about 1 ms a face).
+    """
+    import io
+
+    from .imageio import check_size, check_structure, header_size, read_bytes
 
     path = Path(path)
-    if not path.is_file():
-        raise FacetexError("image not found" if not path.exists() else "not a file", path)
-    try:
-        size = header_size(path)
-    except OSError as exc:
-        raise FacetexError(f"cannot read image ({exc.strerror})", path) from None
+    data = read_bytes(path)
+    if not data:
+        raise FacetexError("image file is empty", path)
+    size = header_size(io.BytesIO(data))
     if size is None:  # not a format Pillow knows: decode it
         return read_image(path).shape[:2]
     check_size(size, path)
+    check_structure(data, path)
     return size
 
 

@@ -62,7 +62,7 @@ def check_size(size: tuple[int, int], path) -> None:
                            "--max-pixels or FACETEX_MAX_PIXELS)", path)
 
 
-def _check_structure(data: bytes, path) -> None:
+def check_structure(data: bytes, path) -> None:
     """Refuse truncated or damaged PNG and JPEG files before the decoder sees (and prints about) them."""
     import zlib
 
@@ -119,7 +119,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     size = header_size(io.BytesIO(data))
     if size is not None:
         check_size(size, path)
-    _check_structure(data, path)
+    check_structure(data, path)
     raw = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise FacetexError("cannot read image (not an image file, or corrupt)", path)
