@@ -111,7 +111,7 @@ def cmd_transform(args) -> int:
     out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
     t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
-                       texture_options=topt, warp_options=wopt)
+                       texture_options=topt, warp_options=wopt, region=args.region)
     write_face(out_img, result)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -337,6 +337,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--texture", type=float, default=1.0, metavar="C",
                    help="texture amount (default 1, since both prototypes are given; 0 = shape and colour only)")
     _add_texture_options(p, mode=True)
+    p.add_argument("--region", choices=["head", "all"], default="head",
+                   help="where the transform applies: the head (default; the background, clothing and long hair "
+                        "beyond the template stay the subject's own) or the whole image (the paper's form)")
     _add_layout(p)
     p.set_defaults(func=cmd_transform)
 

@@ -19,6 +19,7 @@ Amounts are independent reals: 0 = none, 1 = the full prototype difference,
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from . import alignment as align
@@ -28,11 +29,23 @@ from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
 from .texture import blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
 from .wavelet import default_levels
-from .warp import Mesh, densify
+from .warp import Mesh, border_anchors, densify, remap
 
 #: A transformed shape whose points leave the image by more than this many
 #: image sizes is refused (an amount far too large for these prototypes).
 SHAPE_LIMIT = 1.0
+
+#: Where a transform applies: ``"head"`` (default) confines every change to
+#: the hull of all the template's points (face, ears, hair contour, neck) in
+#: the subject's and the new shape, grown by ``HEAD_GROW`` and feathered over
+#: ``HEAD_FEATHER`` inter-pupil distances; outside it the output is the
+#: subject's own image. ``"all"``: the whole image (the paper's form).
+REGIONS = ("head", "all")
+HEAD_GROW = 0.08
+HEAD_FEATHER = 0.17
+#: Pixels of context kept around the head mask's support, so the wavelet
+#: pyramid's borders stay away from the head (the coarsest filters span ~32 px).
+HEAD_MARGIN = 48
 
 
 def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.ndarray,
@@ -49,7 +62,7 @@ def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.n
 
 def transform(subject: Face, source: Face, destination: Face, *, shape: float = 1.0,
               colour: float = 1.0, texture: float = 1.0, texture_options: TextureOptions | None = None,
-              warp_options: WarpOptions | None = None) -> Face:
+              warp_options: WarpOptions | None = None, region: str = "head") -> Face:
     """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9).
 
     Parameters
@@ -75,6 +88,12 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         difference, as shape and colour do. See the README for the
         measurements behind the default. Also ``mask``, ``channels``, ``passes``.
     warp_options : WarpOptions, optional
+    region : {"head", "all"}
+        ``"head"`` (default): the changes apply to the head only (see
+        :data:`REGIONS`); the background, clothing and any hair beyond the
+        template's hair contour stay the subject's own, pixel for pixel.
+        ``"all"``: the whole image, as in the paper (the prototypes' blurred
+        hair and clothing then add ghosts around the head).
 
     Returns
     -------
@@ -85,16 +104,36 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     check_compatible([subject, source, destination])
     shape, colour, texture = (check_amount(n, v) for n, v in (("shape", shape), ("colour", colour),
                                                                 ("texture", texture)))
+    if region not in REGIONS:
+        raise FacetexError(f"unknown transform region {region!r} (use {' or '.join(REGIONS)})")
     topt = texture_options or TextureOptions()
     k = (warp_options or WarpOptions()).densify
     xs = subject.points
     new = transformed_shape(xs, source.points, destination.points, shape)
     check_shape_in_image(new, subject.size, subject.path)
     lines = subject.template.lines
-    mesh = Mesh(densify(new, lines, k), subject.size)
+    size = subject.size
+    # The frame the work is done in: the whole image, or just the head's box (nothing
+    # outside the head mask can change, so it is neither warped nor analysed).
+    x0, y0, (fh, fw) = 0, 0, size
+    alpha = None
+    if region == "head":
+        unit = head_unit(xs, subject.layout)
+        alpha, (x0, y0, fw, fh) = head_alpha(np.vstack([xs, new]), size, HEAD_GROW * unit, HEAD_FEATHER * unit,
+                                             margin=HEAD_MARGIN)
+    offset = np.array([x0, y0], dtype=np.float64)
+    # The whole image's anchors: the box's triangles are exactly those of a whole-image transform.
+    mesh = Mesh(densify(new - offset, lines, k), (fh, fw), anchors=border_anchors(*size) - offset)
 
     def into_new_shape(face: Face) -> np.ndarray:
-        return mesh.warp(face.pixels(), densify(face.points, lines, k))
+        mapx, mapy = mesh.maps(mesh.source_vertices(densify(face.points, lines, k)))
+        if alpha is not None and face is subject:
+            # The subject's displacement fades out with the head mask: where it is 0 the map
+            # is the identity, inside the head it is the warp itself.
+            gx, gy = np.meshgrid(np.arange(x0, x0 + fw, dtype=np.float32), np.arange(y0, y0 + fh, dtype=np.float32))
+            mapx = gx + alpha * (mapx - gx)
+            mapy = gy + alpha * (mapy - gy)
+        return remap(face.pixels()[:, :, :3], mapx, mapy)
 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
@@ -106,9 +145,50 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
     template = subject.template.with_points(new)
     if texture != 0:
-        out = transform_texture(out, c_s, c_p1, c_p2, template, amount=texture, options=topt,
-                                layout=subject.layout)
+        # As many levels as the whole image has, so the texture does not depend on the box.
+        out = transform_texture(out, c_s, c_p1, c_p2, template.with_points(new - offset), amount=texture,
+                                options=topt, layout=subject.layout, levels=default_levels(size))
+    if alpha is not None:
+        own = subject.pixels()[:, :, :3]
+        whole = own.copy()
+        box = own[y0:y0 + fh, x0:x0 + fw]
+        whole[y0:y0 + fh, x0:x0 + fw] = box + alpha[:, :, None] * (out - box)  # the subject where alpha is 0
+        out = whole
     return subject.evolve(template, out)
+
+
+def head_unit(points: np.ndarray, layout) -> float:
+    """The length unit of the head region, pixels: the inter-pupil distance (or 0.4 x the hull's diagonal)."""
+    if layout is not None and layout.pupils is not None:
+        i, j = layout.pupils
+        return float(np.hypot(*(points[j] - points[i])))
+    return 0.4 * float(np.hypot(*np.ptp(points, axis=0)))
+
+
+def head_alpha(points: np.ndarray, size: tuple[int, int], grow: float, feather: float,
+               margin: int = 0) -> tuple[np.ndarray, tuple[int, int, int, int]]:
+    """The head mask within its box: 1 within ``grow`` px of the hull of ``points``, 0 beyond ``grow + feather``.
+
+    Returns the mask, float32 ``(bh, bw)``, and its box ``(x, y, bw, bh)`` in
+    the image of ``size`` (h, w): the mask's support plus ``margin`` pixels,
+    clipped to the image. Outside the box the mask is 0.
+    """
+    from .masks import outlines_alpha
+
+    from .wavelet import default_levels
+
+    h, w = size
+    pts = np.asarray(points, np.float64)
+    reach = grow + feather + margin
+    # The box starts on a multiple of 2^levels, so every pyramid level of the box keeps the
+    # same samples as the whole image's would (its low-passes are subsampled at even indices).
+    step = 2 ** default_levels(size)
+    x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
+    x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
+    hull = cv2.convexHull(np.asarray(pts, np.float32), returnPoints=False).ravel()
+    alpha = outlines_alpha(pts - [x0, y0], [hull], (y1 - y0, x1 - x0), smooth=False, expand=grow + feather / 2,
+                           feather=feather)
+    return alpha, (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
 
 
 def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -> None:
@@ -123,7 +203,7 @@ def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -
 
 def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray | None, destination: np.ndarray,
                       template, *, amount: float = 1.0, options: TextureOptions | None = None,
-                      layout=None) -> np.ndarray:
+                      layout=None, levels: int | None = None) -> np.ndarray:
     """The texture step of a transform (eq. 9), on images already in the new shape.
 
     ``image`` is the shape-and-colour result; ``subject``, ``source`` and
@@ -147,7 +227,7 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
     """
     opt = options or TextureOptions()
-    levels = default_levels(image.shape)
+    levels = default_levels(image.shape) if levels is None else levels
     inputs = [subject, destination] + ([source] if opt.mode == "relative" else [])
     sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, opt.channels), levels), inputs))
     if opt.mode == "absolute":

@@ -78,13 +78,17 @@ class Mesh:
         Destination template points, ``(x, y)`` pixels.
     shape : (height, width)
         Output image size.
+    anchors : ndarray, shape (k, 2), optional
+        The border anchors (default: :func:`border_anchors` of ``shape``). A
+        window of a larger output passes that output's anchors (in window
+        coordinates), so its triangles are the larger output's.
     """
 
-    def __init__(self, dst_points: np.ndarray, shape: tuple[int, int]):
+    def __init__(self, dst_points: np.ndarray, shape: tuple[int, int], anchors: np.ndarray | None = None):
         self.shape = (int(shape[0]), int(shape[1]))
         h, w = self.shape
         self.n_points = len(dst_points)
-        self.anchors = border_anchors(h, w)
+        self.anchors = border_anchors(h, w) if anchors is None else np.asarray(anchors, dtype=np.float64)
         self.vertices = np.vstack([np.asarray(dst_points, dtype=np.float64), self.anchors])
         self.triangles = _orient_ccw(self.vertices, delaunay(self.vertices))
         self.labels = _rasterise(self.vertices, self.triangles, self.shape)

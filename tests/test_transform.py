@@ -1,4 +1,5 @@
 import numpy as np
+import pytest
 
 from conftest import grid_points, smooth_image
 from facetex import alignment as align
@@ -38,8 +39,12 @@ def test_colour_is_subject_plus_amount_times_difference():
     pts = grid_points(40, 40)
     s, c1, c2 = (smooth_image(40, 40, k) for k in (0, 1, 2))
     for beta in (1.0, 0.5, 2.0, -1.0):
-        out = transform(_face(s, pts), _face(c1, pts), _face(c2, pts), shape=0, colour=beta, texture=0)
+        out = transform(_face(s, pts), _face(c1, pts), _face(c2, pts), shape=0, colour=beta, texture=0,
+                        region="all")
         assert np.abs(out.image - (s + beta * (c2 - c1))).max() < 1e-4
+        head = transform(_face(s, pts), _face(c1, pts), _face(c2, pts), shape=0, colour=beta, texture=0)
+        inside = _inside_hull(pts, (40, 40))
+        assert np.abs(head.image - out.image)[inside].max() < 1e-4  # the head mask changes nothing inside
 
 
 def test_shape_follows_eq4_after_similarity_fit():
@@ -76,3 +81,70 @@ def test_transform_moves_points_and_pixels_together():
     before = remap(img, np.float32([[x0]]), np.float32([[y0]]))
     after = remap(out.image, np.float32([[x1]]), np.float32([[y1]]))
     assert np.abs(before - after).max() < 0.02
+
+
+def _inside_hull(pts, size, grow=0.0):
+    import cv2
+
+    from facetex.masks import outlines_alpha
+
+    hull = cv2.convexHull(np.asarray(pts, np.float32), returnPoints=False).ravel()
+    return outlines_alpha(pts, [hull], size, smooth=False, expand=grow) > 0
+
+
+def test_the_head_region_leaves_the_background_exactly_alone():
+    h, w = 120, 120
+    pts = grid_points(h, w, margin=0.35)
+    rng = np.random.default_rng(1)
+    subject = _face(smooth_image(h, w, 0), pts)
+    p1 = _face(smooth_image(h, w, 1), pts + rng.normal(0, 1.5, pts.shape))
+    p2 = _face(smooth_image(h, w, 2), pts * 1.04 - 2 + rng.normal(0, 1.5, pts.shape))
+    out = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0)
+    whole = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0, region="all")
+    from facetex.transform import HEAD_FEATHER, HEAD_GROW, head_unit
+
+    far = ~_inside_hull(np.vstack([pts, out.points]), (h, w),
+                        (HEAD_GROW + HEAD_FEATHER) * head_unit(pts, None) + 1)
+    assert far.mean() > 0.2
+    assert np.array_equal(out.image[far], subject.image[far])
+    assert np.abs(whole.image - subject.image)[far].mean() > 0.02  # the paper's form does change it
+    inside = _inside_hull(out.points, (h, w), -2)
+    assert np.abs(out.image - whole.image)[inside].max() < 0.02
+
+
+@pytest.mark.data
+def test_transforms_leave_the_background_of_every_london_face_alone(london, prototypes):
+    """Outside the hull of all template points grown by 0.3 IPD: mean change <= 1 grey level."""
+    import cv2
+
+    from facetex.face import read_face
+    from facetex.imageio import to_uint8
+
+    young, old = prototypes["young_textured"], prototypes["old_textured"]
+    worst = 0.0
+    faces = sorted(london.glob("*_03.jpg"))
+    assert len(faces) == 102
+    for path in faces:
+        s = read_face(path, load=True)
+        out = transform(s, young, old)  # the defaults a lab uses
+        i, j = s.layout.pupils
+        ipd = float(np.hypot(*(s.points[j] - s.points[i])))
+        far = ~_inside_hull(s.points, s.size, 0.3 * ipd)
+        change = np.abs(to_uint8(out.image).astype(int) - to_uint8(s.image))[far].mean()
+        worst = max(worst, change)
+    assert worst <= 1.0, worst
+
+
+@pytest.mark.data
+def test_the_head_mask_does_not_change_the_face(london, prototypes):
+    from facetex.face import read_face
+    from facetex.texture import face_mask
+
+    s = read_face(london / "001_03.jpg", load=True)
+    young, old = prototypes["young_textured"], prototypes["old_textured"]
+    for texture, worst, mean in ((0.0, 0.05, 0.01), (1.0, 2.0, 0.2)):
+        head = transform(s, young, old, texture=texture)
+        whole = transform(s, young, old, texture=texture, region="all")
+        inside = face_mask(head.template, head.size, head.layout, feather=0) > 0.5
+        d = np.abs(head.image - whole.image)[inside] * 255
+        assert d.max() <= worst and d.mean() <= mean, (texture, d.max(), d.mean())
