@@ -44,6 +44,10 @@ class TextureOptions:
     passes : int
         Analyse -> rescale -> collapse rounds (the pyramid is redundant, so
         one round lands short).
+    levels : int
+        Transforms only: the texture step rescales the ``levels`` finest
+        pyramid levels and leaves the coarser ones as the colour step made
+        them (0 = every level).
     """
 
     PREFIX = "texture"
@@ -57,8 +61,12 @@ class TextureOptions:
     channels: str = _opt("luminance", "signal that carries texture (default luminance: chroma untouched)",
                          ("luminance", "rgb"))
     passes: int = _opt(3, "analyse-rescale-collapse rounds (default 3)", type_=int, metavar="N")
+    levels: int = _opt(0, "transforms: rescale only the N finest pyramid levels, keeping the colour step's coarser "
+                          "structure (default 0 = every level)", type_=int, metavar="N")
 
     def __post_init__(self):
+        if not isinstance(self.levels, int) or isinstance(self.levels, bool) or not 0 <= self.levels <= 20:
+            raise FacetexError(f"texture levels must be a whole number from 0 to 20, got {self.levels!r}")
         if self.mask == "none":
             object.__setattr__(self, "mask", None)
         _choice("texture mode", self.mode, ("relative", "absolute"))

@@ -152,7 +152,8 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         The image to change (a blended prototype, a transformed face).
     target : list of (sigma_x, sigma_y)
         The smoothed magnitudes to reach, per level, as
-        :func:`smoothed_magnitudes` returns them (its level count is used).
+        :func:`smoothed_magnitudes` returns them (its level count is used);
+        a level given as None is left as it is.
     mask : ndarray, shape (h, w), optional
         Where to apply the change (1 = fully, 0 = not); see :func:`face_mask`.
     channels : {"luminance", "rgb"}
@@ -170,11 +171,11 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         band, t, m = job
         band *= gain(wavelet.smoothed_magnitude(band), t, m if band.ndim == 2 or m is None else m[None])
 
-    masks = [None if mask is None else _mask_at(mask, tx.shape) for tx, _ in target]  # same every pass
+    masks = [None if mask is None or t is None else _mask_at(mask, t[0].shape) for t in target]  # same every pass
     for _ in range(passes):
         pyr = wavelet.build(signal, levels)
-        jobs = [(band, t, m) for (gx, gy), (tx, ty), m in zip(pyr.bands, target, masks)
-                for band, t in ((gx, tx), (gy, ty))]
+        jobs = [(band, t, m) for (gx, gy), pair, m in zip(pyr.bands, target, masks) if pair is not None
+                for band, t in zip((gx, gy), pair)]
         for _ in imap(rescale, jobs):  # the subbands are independent
             pass
         signal = wavelet.collapse(pyr)

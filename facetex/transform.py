@@ -230,9 +230,12 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
     levels = default_levels(image.shape) if levels is None else levels
     inputs = [subject, destination] + ([source] if opt.mode == "relative" else [])
     sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, opt.channels), levels), inputs))
+    if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
+        sigmas = [s[:opt.levels] for s in sigmas]
     if opt.mode == "absolute":
         target = blend_target(sigmas[0], sigmas[1], amount)
     else:
         target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount)
+    target = target + [None] * (levels - len(target))
     m = face_mask(template, image.shape[:2], layout) if opt.mask == "face" else None
     return match_texture(image, target, mask=m, channels=opt.channels, passes=opt.passes)

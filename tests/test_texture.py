@@ -150,3 +150,42 @@ def test_texture_amount_zero_is_shape_and_colour_only(prototypes):
     assert np.array_equal(a.image, b.image)
     c = transform(s, p1, p2, texture=1)
     assert np.abs(c.image - a.image).max() > 0.02
+
+
+# Known answers for the texture targets of transforms (synthetic magnitude fields).
+
+def _fields(seed, shapes=((32, 32), (16, 16))):
+    rng = np.random.default_rng(seed)
+    return [tuple(rng.uniform(0.0005, 0.02, s).astype(np.float32) for _ in range(2)) for s in shapes]
+
+
+def test_texture_targets_known_answers():
+    from facetex.texture import blend_target, shift_target
+
+    cur, src, dst = _fields(0), _fields(1), _fields(2)
+    close = lambda a, b, tol: all(np.allclose(x, y, rtol=tol, atol=1e-7) for pa, pb in zip(a, b) for x, y in zip(pa, pb))
+    assert close(blend_target(cur, dst, 0.0), cur, 1e-5)          # amount 0: the current magnitudes
+    assert close(shift_target(cur, dst, src, 0.0), cur, 1e-5)
+    assert close(blend_target(cur, dst, 1.0), dst, 1e-6)          # absolute at 1: the destination's
+    assert close(shift_target(cur, src, src, 1.0), cur, 1e-5)     # equal prototypes: no change
+    up = shift_target(cur, dst, src, 0.7)                          # +a then -a: the start
+    assert close(shift_target(up, dst, src, -0.7), cur, 1e-4)
+    assert not close(up, cur, 0.05)
+    half = blend_target(cur, dst, 0.5)                             # half-way in log magnitude
+    assert close(half, [tuple(np.sqrt((c + 1e-4) * (d + 1e-4)) - 1e-4 for c, d in zip(pc, pd))
+                        for pc, pd in zip(cur, dst)], 1e-4)
+
+
+def test_equal_prototypes_and_opposite_amounts_on_images():
+    h = w = 96
+    pts = grid_points(h, w)
+    rng = np.random.default_rng(3)
+    subject = Face(Template(pts), _lines_image(rng, 96, (16, 80), 30))
+    proto = Face(Template(pts), _lines_image(rng, 96, (16, 80), 60))
+    other = Face(Template(pts), _lines_image(rng, 96, (16, 80), 10))
+    same = transform(subject, proto, proto, shape=0, colour=0, texture=1.0, region="all")
+    assert np.abs(same.image - subject.image).max() < 2e-3  # equal source and destination: unchanged
+    up = transform(subject, other, proto, shape=0, colour=0, texture=0.8, region="all")
+    back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all")
+    moved = np.abs(up.image - subject.image).mean()
+    assert moved > 5e-3 and np.abs(back.image - subject.image).mean() < 0.25 * moved

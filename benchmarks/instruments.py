@@ -1,0 +1,152 @@
+"""Instruments that stand in for human raters: perceived age and identity.
+
+- :class:`AgeProxy`: a cross-validated ridge regression from facial texture
+  and colour to age, trained on real London faces only (never on transformed
+  ones). Features: each face warped into the set's mean shape at 448 px, the
+  log smoothed magnitude (eq. 6) of every subband of 4 levels averaged on a
+  28 x 28 grid inside the face, and CIE Lab colour on a 28 x 28 grid.
+- :func:`identity_features` / :class:`IdentityProxy`: who a face is, as the
+  correlation between population-standardised descriptors (aligned shape and
+  the shape-free luminance at 64 px, the two blocks weighted equally);
+  identity distance = 1 - correlation. Reported with the distance between
+  different real people, and the rate at which an output's nearest real face
+  is its subject.
+
+Both are instruments, not truths: they are used to compare options on the
+same faces, with their own accuracy reported next to their readings.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from facetex import alignment
+from facetex.face import Face, downscale, scale_points
+from facetex.texture import face_mask, luminance, smoothed_magnitudes
+from facetex.warp import Mesh
+
+SIZE = 448
+GRID = 28
+LEVELS = 4
+PATTERN = True
+
+
+class Frame:
+    """The common frame: the mean shape of the real faces, scaled to ``SIZE`` px."""
+
+    def __init__(self, faces: list[Face]):
+        shapes = np.stack([f.points for f in faces])
+        size0 = faces[0].size
+        mean = alignment.procrustes(shapes)
+        self.shape = scale_points(mean, size0, (SIZE, SIZE))
+        self.mesh = Mesh(self.shape, (SIZE, SIZE))
+        template = faces[0].template.with_points(self.shape)
+        self.mask = face_mask(template, (SIZE, SIZE), faces[0].layout, feather=0) > 0.5
+        self.layout = faces[0].layout
+        self.grid_mask = _cells(self.mask.astype(np.float32)) > 0.99
+
+    def warp(self, face: Face) -> np.ndarray:
+        small = downscale(face.loaded(), SIZE)
+        return self.mesh.warp(small.pixels()[:, :, :3], small.points)
+
+
+def _cells(a: np.ndarray) -> np.ndarray:
+    import cv2
+
+    return cv2.resize(np.ascontiguousarray(a, np.float32), (GRID, GRID), interpolation=cv2.INTER_AREA)
+
+
+def age_features(frame: Frame, face: Face) -> np.ndarray:
+    """Texture (log smoothed magnitudes on a grid, per subband) and Lab colour on a grid, inside the face."""
+    import cv2
+
+    img = frame.warp(face)
+    feats = []
+    for sx, sy in smoothed_magnitudes(luminance(img), LEVELS):
+        for s in (sx, sy):
+            feats.append(np.log(_cells(s) + 1e-4)[frame.grid_mask])
+    lab = cv2.cvtColor(np.clip(img, 0, 1), cv2.COLOR_RGB2Lab)
+    for c in range(3):
+        feats.append(_cells(lab[:, :, c])[frame.grid_mask] / 100.0)
+    if PATTERN:
+        # The signed luminance pattern at 56 px: where folds and shadows are, not only how strong.
+        small = cv2.resize(luminance(img), (2 * GRID, 2 * GRID), interpolation=cv2.INTER_AREA)
+        m = cv2.resize(frame.mask.astype(np.float32), (2 * GRID, 2 * GRID), interpolation=cv2.INTER_AREA) > 0.99
+        feats.append(small[m])
+    return np.concatenate(feats)
+
+
+def identity_features(frame: Frame, face: Face) -> tuple[np.ndarray, np.ndarray]:
+    """(aligned shape, shape-free luminance at 64 px inside the face) of one face."""
+    import cv2
+
+    shape = alignment.fit_onto(scale_points(face.points, face.size, (SIZE, SIZE)), frame.shape)
+    img = luminance(frame.warp(face))
+    small = cv2.resize(img, (64, 64), interpolation=cv2.INTER_AREA)
+    m = cv2.resize(frame.mask.astype(np.float32), (64, 64), interpolation=cv2.INTER_AREA) > 0.99
+    return shape.ravel(), small[m]
+
+
+class IdentityProxy:
+    """Identity distance between faces, standardised on a population of real faces."""
+
+    def __init__(self, population: list[tuple[np.ndarray, np.ndarray]]):
+        self.blocks = []
+        for k in range(2):
+            x = np.stack([p[k] for p in population])
+            self.blocks.append((x.mean(axis=0), x.std(axis=0) + 1e-6))
+        self.population = [self._z(p) for p in population]
+
+    def _z(self, feats) -> np.ndarray:
+        parts = []
+        for (mu, sd), x in zip(self.blocks, feats):
+            z = (x - mu) / sd
+            parts.append(z / np.sqrt(len(z)))  # each block weighs the same
+        return np.concatenate(parts)
+
+    def distance(self, a, b) -> float:
+        za, zb = self._z(a), self._z(b)
+        return 1.0 - float(np.corrcoef(za, zb)[0, 1])
+
+    def nearest(self, feats) -> int:
+        z = self._z(feats)
+        return int(np.argmax([np.corrcoef(z, p)[0, 1] for p in self.population]))
+
+    def between_people(self) -> float:
+        d = [1 - np.corrcoef(a, b)[0, 1] for i, a in enumerate(self.population) for b in self.population[i + 1:]]
+        return float(np.mean(d))
+
+
+class AgeProxy:
+    """Ridge regression from :func:`age_features` to age, with cross-validated predictions."""
+
+    def __init__(self, features: np.ndarray, ages: np.ndarray, folds: int = 5, seed: int = 0):
+        from sklearn.model_selection import KFold
+
+        self.X, self.y = np.asarray(features), np.asarray(ages, float)
+        self.fold_of = np.empty(len(self.y), int)
+        for k, (_, test) in enumerate(KFold(folds, shuffle=True, random_state=seed).split(self.X)):
+            self.fold_of[test] = k
+        self.models = [self._fit(self.fold_of != k) for k in range(folds)]
+
+    def _fit(self, train: np.ndarray):
+        from sklearn.linear_model import RidgeCV
+        from sklearn.pipeline import make_pipeline
+        from sklearn.preprocessing import StandardScaler
+
+        model = make_pipeline(StandardScaler(), RidgeCV(alphas=np.logspace(0, 5, 21)))
+        return model.fit(self.X[train], self.y[train])
+
+    def predict(self, index: int, features: np.ndarray) -> float:
+        """Age of ``features`` by the model that did not see real face ``index`` (its held-out fold)."""
+        return float(self.models[self.fold_of[index]].predict(np.atleast_2d(features))[0])
+
+    def held_out(self) -> np.ndarray:
+        """Cross-validated predictions of every training face."""
+        return np.array([self.predict(i, x) for i, x in enumerate(self.X)])
+
+    def accuracy(self) -> tuple[float, float, float]:
+        """(r, MAE, MAE of predicting the mean) of the cross-validated predictions."""
+        p = self.held_out()
+        return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
+            float(np.abs(self.y - self.y.mean()).mean())

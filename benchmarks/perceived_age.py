@@ -1,0 +1,118 @@
+"""Perceived age and identity of transforms, for every texture option (the figures behind the defaults).
+
+    python benchmarks/perceived_age.py [--modes relative,absolute,...] [--subjects N]
+
+Textured prototypes of the London faces aged <= 22 and >= 35 (full
+resolution); every young face is aged young -> old and every older face
+rejuvenated, shape = colour = texture = 1. The age proxy (cross-validated
+ridge on real faces: :mod:`instruments`) scores each output; the figure is
+the predicted age change divided by the predicted age difference between the
+two groups' members, mean +- one standard error. Identity: the distance
+(1 - correlation of standardised shape and shape-free appearance) between
+output and subject, and how often the output's nearest real face is its
+subject.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import DATA, ages, table  # noqa: E402
+from instruments import AgeProxy, Frame, IdentityProxy, age_features, identity_features  # noqa: E402
+
+from facetex.face import read_face  # noqa: E402
+from facetex.options import TextureOptions  # noqa: E402
+from facetex.parallel import imap  # noqa: E402
+from facetex.prototype import average  # noqa: E402
+from facetex.transform import transform  # noqa: E402
+
+SETTINGS = {
+    "untextured prototypes, shape + colour": dict(plain=True, texture=0),
+    "textured, --texture 0": dict(texture=0),
+    "textured, absolute (eq. 9)": dict(mode="absolute"),
+    "textured, relative": dict(mode="relative"),
+    "textured, relative, finest 3 levels": dict(mode="relative", levels=3),
+    "textured, relative, finest 2 levels": dict(mode="relative", levels=2),
+    "textured, absolute, finest 2 levels": dict(mode="absolute", levels=2),
+    "textured, absolute, finest level": dict(mode="absolute", levels=1),
+}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--subjects", type=int, default=0, help="at most this many subjects per direction (0 = all)")
+    ap.add_argument("--settings", default="", help="comma-separated subset of the settings' names")
+    args = ap.parse_args()
+    a = ages()
+    ids = sorted(a)
+    faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
+    t0 = time.perf_counter()
+    frame = Frame(faces)
+    feats = np.stack(list(imap(lambda f: age_features(frame, f), faces)))
+    proxy = AgeProxy(feats, np.array([a[i] for i in ids]))
+    r, mae, mae0 = proxy.accuracy()
+    idents = list(imap(lambda f: identity_features(frame, f), faces))
+    ident = IdentityProxy(idents)
+    print(f"age proxy on {len(ids)} real faces (5-fold CV): r = {r:.2f}, MAE {mae:.1f} y "
+          f"(predicting the mean: {mae0:.1f} y); identity distance between different people "
+          f"{ident.between_people():.2f}  [{time.perf_counter() - t0:.0f} s]")
+
+    young = [k for k, i in enumerate(ids) if a[i] <= 22]
+    old = [k for k, i in enumerate(ids) if a[i] >= 35]
+    held = proxy.held_out()
+    gap = held[old].mean() - held[young].mean()
+    print(f"groups: {len(young)} young, {len(old)} old; predicted age gap between members {gap:.1f} y "
+          f"(true {np.mean([a[ids[k]] for k in old]) - np.mean([a[ids[k]] for k in young]):.1f} y)")
+    protos = {}
+    for textured in (False, True):
+        for name, group in (("young", young), ("old", old)):
+            protos[name, textured] = average([faces[k] for k in group], texture=textured)
+    # The prototypes' own age deficit (predicted by every fold's model, averaged).
+    for (name, textured), p in protos.items():
+        x = age_features(frame, p)
+        pred = np.mean([m.predict(x[None])[0] for m in proxy.models])
+        members = held[young if name == "young" else old].mean()
+        print(f"prototype {name:5s} {'textured' if textured else 'plain   '}: predicted {pred:.1f} y, "
+              f"members {members:.1f} y (deficit {members - pred:+.1f} y)")
+
+    chosen = [s for s in SETTINGS if not args.settings or any(k.strip() in s for k in args.settings.split(","))]
+    rows = []
+    for label in chosen:
+        opt = dict(SETTINGS[label])
+        plain = opt.pop("plain", False)
+        texture = opt.pop("texture", 1.0)
+        topt = TextureOptions(**opt) if opt else None
+        src, dst = protos["young", not plain], protos["old", not plain]
+        result = {}
+        t1 = time.perf_counter()
+        for direction, group, p1, p2 in (("ageing", young, src, dst), ("rejuvenation", old, dst, src)):
+            subjects = group[: args.subjects or None]
+            changes, dists, hits = [], [], 0
+            for k in subjects:
+                s = faces[k].loaded()
+                out = transform(s, p1, p2, texture=texture, texture_options=topt)
+                change = proxy.predict(k, age_features(frame, out)) - held[k]
+                changes.append(change if direction == "ageing" else -change)
+                f_out = identity_features(frame, out)
+                dists.append(ident.distance(f_out, idents[k]))
+                hits += ident.nearest(f_out) == k
+            c = np.array(changes) / gap
+            result[direction] = (c.mean(), c.std(ddof=1) / np.sqrt(len(c)), np.mean(dists), hits / len(subjects))
+        ag, rj = result["ageing"], result["rejuvenation"]
+        rows.append((label, f"{ag[0]:.2f} ± {ag[1]:.2f}", f"{rj[0]:.2f} ± {rj[1]:.2f}",
+                     f"{(ag[2] + rj[2]) / 2:.2f}", f"{(ag[3] + rj[3]) / 2:.0%}",
+                     f"{time.perf_counter() - t1:.0f}"))
+        print(f"  {label}: done", file=sys.stderr)
+    table(rows, ("settings", "ageing", "rejuvenation", "identity distance", "nearest = subject", "s"))
+
+
+if __name__ == "__main__":
+    main()
