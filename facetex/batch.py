@@ -195,7 +195,8 @@ def run_each(fn: Callable, items: Sequence, *, names: Sequence[str] | None = Non
             return name, f"{name}: out of memory"
 
     report = Report()
-    for name, problem in track(imap(guarded, list(zip(names, items)), workers), len(items), desc, progress):
+    for name, problem in track(imap(guarded, list(zip(names, items)), workers), len(items), desc,
+                               progress and len(items) > 1):
         if problem is None:
             report.done += 1
         else:

@@ -197,7 +197,7 @@ def cmd_delineate(args) -> int:
     from .figures import draw_template
     from .imageio import read_image, write_image
     from .progress import track
-    from .template import write_tem
+    from .template import format_tem, write_tem
 
     from .batch import expand_inputs, make_folder
 
@@ -224,7 +224,13 @@ def cmd_delineate(args) -> int:
                 template = asm.delineate(image, model, pupils=pupils)
             except FacetexError as exc:
                 raise FacetexError(exc.reason, path) from None
-            write_tem(tem, template)
+            if args.copy_image:  # the photograph beside its new template: a face later steps can use
+                from .imageio import atomic_write_files, read_bytes
+
+                atomic_write_files({out / path.name: read_bytes(path),
+                                    tem: format_tem(template).encode("utf-8")})
+            else:
+                write_tem(tem, template)
             if args.show:
                 write_image(out / f"{path.stem}_overlay.png", draw_template(image, template))
             _report(args, f"{path.name}: wrote {tem}")
@@ -372,6 +378,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace existing .tem files")
     p.add_argument("--show", action="store_true", help="also write DIR/<stem>_overlay.png for a visual check")
     p.add_argument("--pupils", metavar="X1,Y1,X2,Y2", help="start from known pupil positions instead of the detector")
+    p.add_argument("--copy-image", action="store_true",
+                   help="also copy each photograph into DIR, so DIR holds delineated faces ready for other commands")
     p.set_defaults(func=cmd_delineate)
 
     p = add("eval-asm", "measure a model's accuracy on delineated faces (NME, per region, failures)")

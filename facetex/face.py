@@ -84,7 +84,9 @@ class Face:
         """The image, float32 RGB ``(height, width, 3)`` in [0, 1] (read from disk if needed)."""
         if self.image is not None:
             return self.image
-        img = read_image(self.path)
+        from .imageio import read_image_cached
+
+        img = read_image_cached(self.path)
         if self.size is not None and img.shape[:2] != tuple(self.size):
             raise FacetexError("image changed size while facetex was running", self.path)
         return img

@@ -130,6 +130,36 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     return to_float_rgb(raw, path)
 
 
+#: Decoded images kept for reuse (a prototype used by every item of a job is
+#: decoded once). Keyed by path, size and modification time, so a changed file
+#: is read again; the arrays are read-only, so no caller can alter a shared one.
+CACHE_ENTRIES = 4
+_cache: "dict[tuple, np.ndarray]" = {}
+_cache_lock = __import__("threading").Lock()
+
+
+def read_image_cached(path: str | os.PathLike) -> np.ndarray:
+    """:func:`read_image`, reusing the last few decoded images (returned read-only)."""
+    p = Path(path)
+    try:
+        st = p.stat()
+        key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
+    except OSError:
+        return read_image(p)
+    with _cache_lock:
+        hit = _cache.pop(key, None)
+        if hit is not None:
+            _cache[key] = hit  # most recently used last
+            return hit
+    img = read_image(p)
+    img.setflags(write=False)
+    with _cache_lock:
+        _cache[key] = img
+        while len(_cache) > CACHE_ENTRIES:
+            _cache.pop(next(iter(_cache)))
+    return img
+
+
 def to_float_rgb(raw: np.ndarray, path: str | os.PathLike = "<array>") -> np.ndarray:
     """Convert an OpenCV-decoded array (BGR/BGRA/grey, 8- or 16-bit) to float32 RGB in [0, 1]."""
     if raw.dtype == np.uint8:
