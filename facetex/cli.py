@@ -60,6 +60,17 @@ others continue; the exit code is non-zero if any failed.""",
 
 NME = mean point error / inter-pupil distance (the layout's pupils); a face
 fails when its NME exceeds 0.10.""",
+    "run": """examples:
+  facetex run study.toml --dry-run
+  facetex run study.toml --jobs 2
+  facetex run batchTrans.txt --webmorph --root ~/webmorph_project
+  facetex run study.toml --scheduler tcp://10.0.0.5:8786
+
+Runs every step of the job in order; an item already done with the same
+inputs and options is skipped, so a killed run finishes when run again.
+Writes OUTPUT/manifest.jsonl and OUTPUT/report.html.""",
+    "convert-batch": """examples:
+  facetex convert-batch batchTrans.txt -o study.toml --root ~/webmorph_project""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -265,6 +276,43 @@ def cmd_eval_asm(args) -> int:
     return 0
 
 
+def cmd_run(args) -> int:
+    from .job import load_job, read_toml
+    from .runner import REPORT, run_plan
+
+    path = Path(args.job)
+    if args.webmorph:
+        from .webmorph import batch_to_job
+
+        data = batch_to_job(path, args.root or path.parent)
+    else:
+        data = read_toml(path)
+    plan = load_job(path, data, root=args.output)
+    if args.dry_run:
+        for line in plan.describe():
+            print(line)
+        return 0
+    summary = run_plan(plan, jobs=args.jobs, scheduler=args.scheduler, progress=not args.quiet)
+    _report(args, f"{summary.line()}; report: {plan.root / REPORT}")
+    if summary.failed:
+        raise FacetexError(f"{len(summary.failed)} item{'s' * (len(summary.failed) != 1)} failed "
+                           f"(see {plan.root / REPORT})")
+    return 0
+
+
+def cmd_convert_batch(args) -> int:
+    from .imageio import atomic_write_bytes
+    from .webmorph import batch_to_job, job_toml
+
+    path, out = Path(args.batch), Path(args.output)
+    if out.suffix != ".toml":
+        raise FacetexError("the job file's name must end in .toml", out)
+    job = batch_to_job(path, args.root or path.parent)
+    atomic_write_bytes(out, job_toml(job).encode("utf-8"))
+    _report(args, f"wrote {out} ({len(job['step'])} steps)")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -397,6 +445,22 @@ def build_parser() -> argparse.ArgumentParser:
         return p
 
     add_verbs(add_verb)
+
+    p = add("run", "run a job file: a whole study in one go, resumable and parallel")
+    p.add_argument("job", metavar="JOB", help="a job file (.toml), or a WebMorph batch file with --webmorph")
+    p.add_argument("-o", "--output", default=None, metavar="DIR", help="output root (default: the job's [job] output)")
+    p.add_argument("--dry-run", action="store_true", help="check the job and print the plan; run nothing")
+    p.add_argument("--jobs", type=int, default=None, metavar="N", help="items at once (default: all CPUs)")
+    p.add_argument("--scheduler", metavar="tcp://HOST:PORT", help="run the items on a Dask distributed cluster")
+    p.add_argument("--webmorph", action="store_true", help="JOB is a WebMorph batch file (average, transform, edit)")
+    p.add_argument("--root", metavar="DIR", help="with --webmorph: the folder that WebMorph's /paths start from")
+    p.set_defaults(func=cmd_run)
+
+    p = add("convert-batch", "turn a WebMorph batch file into the equivalent facetex job file")
+    p.add_argument("batch", metavar="BATCH.txt")
+    p.add_argument("-o", "--output", required=True, metavar="JOB.toml")
+    p.add_argument("--root", metavar="DIR", help="the folder that WebMorph's /paths start from (default: beside it)")
+    p.set_defaults(func=cmd_convert_batch)
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")

@@ -254,7 +254,11 @@ def cmd_resize(args) -> int:
 
     if sum(v is not None for v in (args.scale, args.width, args.height)) == 0:
         raise FacetexError("resize needs --scale, --width or --height")
-    return _run(args, lambda f: resize(f, args.scale, args.width, args.height), "resize")
+    scale = None
+    if args.scale is not None:
+        v = numbers(args.scale, (1, 2), "--scale")
+        scale = v[0] if len(v) == 1 else tuple(v)
+    return _run(args, lambda f: resize(f, scale, args.width, args.height), "resize")
 
 
 def cmd_rotate(args) -> int:
@@ -457,7 +461,7 @@ def add_verbs(add) -> None:
 
     p = add("resize", "scale faces (template follows)")
     _faces_in(p)
-    p.add_argument("--scale", type=float, metavar="S")
+    p.add_argument("--scale", metavar="S[,SY]", help="one factor, or separate x and y factors")
     p.add_argument("--width", type=int, metavar="PX", help="width (height keeps the aspect unless given)")
     p.add_argument("--height", type=int, metavar="PX")
     p.set_defaults(func=cmd_resize)

@@ -89,16 +89,18 @@ def pad(face: Face, top: int = 0, right: int = 0, bottom: int = 0, left: int = 0
     return crop(face, -int(left), -int(top), w + int(left) + int(right), h + int(top) + int(bottom), fill)
 
 
-def resize(face: Face, scale: float | None = None, width: int | None = None, height: int | None = None) -> Face:
+def resize(face: Face, scale=None, width: int | None = None, height: int | None = None) -> Face:
     """Scale the image (and points, pixel-centre convention) by ``scale`` or to ``width``/``height``.
 
-    Given one of width and height, the other keeps the aspect ratio.
+    ``scale`` is one factor or ``(sx, sy)``. Given one of width and height,
+    the other keeps the aspect ratio.
     """
     h, w = face.size
     if scale is not None:
-        if not np.isfinite(scale) or scale <= 0:
-            raise FacetexError(f"resize scale must be a positive number, got {scale}")
-        new = _size(w * scale, h * scale)
+        sx, sy = (scale, scale) if np.isscalar(scale) else tuple(scale)
+        if not (np.isfinite(sx) and np.isfinite(sy)) or sx <= 0 or sy <= 0:
+            raise FacetexError(f"resize scale must be positive, got {scale}")
+        new = _size(w * sx, h * sy)
     elif width is not None or height is not None:
         new = _size(width if width is not None else w * height / h, height if height is not None else h * width / w)
     else:

@@ -125,9 +125,10 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     # The whole image's anchors: the box's triangles are exactly those of a whole-image transform.
     mesh = Mesh(densify(new - offset, lines, k), (fh, fw), anchors=border_anchors(*size) - offset)
 
-    def into_new_shape(face: Face) -> np.ndarray:
+    def into_new_shape(job) -> np.ndarray:
+        face, is_subject = job  # by position, not identity: the subject may also be a prototype
         mapx, mapy = mesh.maps(mesh.source_vertices(densify(face.points, lines, k)))
-        if alpha is not None and face is subject:
+        if alpha is not None and is_subject:
             # The subject's displacement fades out with the head mask: where it is 0 the map
             # is the identity, inside the head it is the warp itself.
             gx, gy = np.meshgrid(np.arange(x0, x0 + fw, dtype=np.float32), np.arange(y0, y0 + fh, dtype=np.float32))
@@ -138,7 +139,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
     need_p1 = colour != 0 or (texture != 0 and topt.mode == "relative")
-    jobs = [subject] + [destination] * need_p2 + [source] * need_p1
+    jobs = [(subject, True)] + [(destination, False)] * need_p2 + [(source, False)] * need_p1
     c_s, *rest = imap(into_new_shape, jobs)
     c_p2 = rest.pop(0) if need_p2 else None
     c_p1 = rest.pop(0) if need_p1 else None
