@@ -106,9 +106,7 @@ def make_folder(folder: str | os.PathLike) -> Path:
         raise FacetexError("output folder is a file", folder)
     try:
         folder.mkdir(parents=True, exist_ok=True)
-    except FileExistsError:
-        raise FacetexError("cannot create the output folder: part of its path is a file", folder) from None
-    except NotADirectoryError:
+    except (FileExistsError, NotADirectoryError):
         raise FacetexError("cannot create the output folder: part of its path is a file", folder) from None
     except OSError as exc:
         raise FacetexError(f"cannot create the output folder ({exc.strerror})", folder) from None

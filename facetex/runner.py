@@ -40,12 +40,22 @@ MANIFEST = "manifest.jsonl"
 REPORT = "report.html"
 
 
+_hashes: dict[tuple, str] = {}
+
+
 def file_hash(path: Path) -> str:
+    """SHA-256 of a file's bytes (remembered by path, size and modification time: a prototype used by
+    every item is read once)."""
+    st = os.stat(path)
+    key = (str(path), st.st_size, st.st_mtime_ns)
+    if key in _hashes:
+        return _hashes[key]
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
-    return h.hexdigest()
+    _hashes[key] = h.hexdigest()
+    return _hashes[key]
 
 
 def _input_hashes(item: Item) -> list[dict]:

@@ -211,21 +211,14 @@ def read_tem(path: str | os.PathLike) -> Template:
     top-left. Raises :class:`FacetexError` naming the file if it is missing,
     unreadable or malformed.
     """
+    from .imageio import read_bytes
+
     path = Path(path)
-    try:
-        size = path.stat().st_size
-        if size > MAX_TEM_BYTES:
-            raise FacetexError(f"template file is {size / 1e6:.0f} MB; a .tem is a few kB (not a template?)", path)
-        with open(path, "rb") as fh:
-            data = fh.read()
-    except FileNotFoundError:
-        raise FacetexError("template not found", path) from None
-    except IsADirectoryError:
-        raise FacetexError("template is a folder, not a file", path) from None
-    except OSError as exc:
-        raise FacetexError(f"cannot read template ({exc.strerror})", path) from None
-    # newline="" semantics: keep \r\n and bare \r as they are, so writing back reproduces them.
-    return parse_tem(data.decode("utf-8", errors="replace"), path)
+    if path.is_file() and path.stat().st_size > MAX_TEM_BYTES:
+        raise FacetexError(f"template file is {path.stat().st_size / 1e6:.0f} MB; a .tem is a few kB "
+                           "(not a template?)", path)
+    # Decoded from bytes: \r\n and bare \r stay as they are, so writing back reproduces them.
+    return parse_tem(read_bytes(path, "template").decode("utf-8", errors="replace"), path)
 
 
 # --------------------------------------------------------------------------- writing

@@ -187,9 +187,16 @@ def head_alpha(points: np.ndarray, size: tuple[int, int], grow: float, feather: 
     x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
     x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
     hull = cv2.convexHull(np.asarray(pts, np.float32), returnPoints=False).ravel()
-    alpha = outlines_alpha(pts - [x0, y0], [hull], (y1 - y0, x1 - x0), smooth=False, expand=grow + feather / 2,
-                           feather=feather)
-    return alpha, (int(x0), int(y0), int(x1 - x0), int(y1 - y0))
+    bw, bh = int(x1 - x0), int(y1 - y0)
+    # A smooth ramp over `feather` px: computed at a quarter of the resolution, then interpolated.
+    f = 4 if feather >= 16 else 1
+    small = outlines_alpha((pts - [x0, y0] + 0.5) / f - 0.5, [hull], (-(-bh // f), -(-bw // f)), smooth=False,
+                           expand=(grow + feather / 2) / f, feather=feather / f)
+    alpha = small if f == 1 else np.clip(cv2.resize(small, (bw, bh), interpolation=cv2.INTER_LINEAR), 0, 1)
+    if f > 1:  # exactly 0 and 1 where the low-resolution ramp is (interpolation leaves crumbs)
+        alpha[alpha < 1e-3] = 0.0
+        alpha[alpha > 1 - 1e-3] = 1.0
+    return alpha, (int(x0), int(y0), bw, bh)
 
 
 def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -> None:
