@@ -71,6 +71,13 @@ inputs and options is skipped, so a killed run finishes when run again.
 Writes OUTPUT/manifest.jsonl and OUTPUT/report.html.""",
     "convert-batch": """examples:
   facetex convert-batch batchTrans.txt -o study.toml --root ~/webmorph_project""",
+    "edit": """examples:
+  facetex edit tems/
+  facetex edit photos/*.jpg --no-browser --port 8765
+
+Opens the faces in your browser: drag points, undo, re-fit the rest with the
+shape model, save (the previous .tem is kept as .tem~). Only this machine can
+connect, and only with the token in the printed URL.""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -313,6 +320,23 @@ def cmd_convert_batch(args) -> int:
     return 0
 
 
+def cmd_edit(args) -> int:
+    import time as _time
+
+    from .editor import serve
+
+    server = serve(args.inputs, layout=args.layout, port=args.port, open_browser=not args.no_browser, warn=_warn)
+    print(f"facetex edit: {len(server.faces)} faces at {server.url}", flush=True)
+    print("(only this machine can connect; Ctrl+C to stop)", flush=True)
+    try:
+        while True:
+            _time.sleep(3600)
+    except KeyboardInterrupt:
+        server.shutdown()
+        print("facetex edit: stopped")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -461,6 +485,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="JOB.toml")
     p.add_argument("--root", metavar="DIR", help="the folder that WebMorph's /paths start from (default: beside it)")
     p.set_defaults(func=cmd_convert_batch)
+
+    p = add("edit", "check and correct delineations in the browser (local, offline)")
+    p.add_argument("inputs", nargs="+", metavar="IMAGE-OR-FOLDER", help="delineated images, or folders of them")
+    p.add_argument("--layout", default=None, metavar="LAYOUT", help="template layout (default: by point count)")
+    p.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: any free one)")
+    p.add_argument("--no-browser", action="store_true", help="print the URL without opening a browser")
+    p.set_defaults(func=cmd_edit)
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")
