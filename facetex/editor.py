@@ -9,6 +9,7 @@ nothing comes from the network) and a JSON API:
 ``GET /api/faces``         the faces: id, name, size, fit-quality flags
 ``GET /api/face/ID``       one face: points ``(x, y)`` px, lines, mirror pairs
 ``GET /image/ID``          the image's bytes
+``GET /thumb/ID``          a 96 px high JPEG for the list
 ``POST /api/save/ID``      ``{"points": [[x, y], ...]}``: write the ``.tem``
 ``POST /api/refit/ID``     ``{"points": ..., "fixed": [i, ...]}``: the shape
                            model fitted to the fixed points; the others moved
@@ -121,6 +122,7 @@ class EditorServer(ThreadingHTTPServer):
     def __init__(self, faces: list[EditFace], token: str, port: int = 0, layout=None):
         self.faces, self.token, self.layout = faces, token, layout
         self.lock = threading.Lock()
+        self.thumbs: dict[int, bytes] = {}
         super().__init__(("127.0.0.1", port), Handler)
 
     @property
@@ -198,6 +200,9 @@ class Handler(BaseHTTPRequestHandler):
                                    for k, f in enumerate(self.server.faces)])
             if len(parts) == 3 and parts[:2] == ["api", "face"]:
                 return self._json(self._describe(*self._face(parts[2])))
+            if len(parts) == 2 and parts[0] == "thumb":
+                k, face = self._face(parts[1])
+                return self._send(HTTPStatus.OK, self._thumb(k, face), "image/jpeg")
             if len(parts) == 2 and parts[0] == "image":
                 _, face = self._face(parts[1])
                 ctype = mimetypes.guess_type(face.image.name)[0] or "application/octet-stream"
@@ -247,6 +252,20 @@ class Handler(BaseHTTPRequestHandler):
         if not isinstance(body, dict):
             raise _Bad(HTTPStatus.BAD_REQUEST, "the body must be a JSON object")
         return body
+
+    def _thumb(self, k: int, face: EditFace) -> bytes:
+        """A 96 px high JPEG of the face for the list (made once)."""
+        import cv2
+
+        from .imageio import encode_image, read_image
+
+        cache = self.server.thumbs
+        if k not in cache:
+            img = read_image(face.image)
+            h, w = img.shape[:2]
+            small = cv2.resize(img, (max(1, round(w * 96 / h)), 96), interpolation=cv2.INTER_AREA)
+            cache[k] = encode_image(small, ".jpg")
+        return cache[k]
 
     def _layout(self, template):
         from .layout import layout_for, load_layout

@@ -77,10 +77,12 @@ def test_the_server_listens_on_loopback_only(server):
 
 
 def test_every_request_needs_the_token(server):
-    for path in ("/", "/api/faces", "/api/face/0", "/image/0", "/static/editor.js"):
+    for path in ("/", "/api/faces", "/api/face/0", "/image/0", "/thumb/0", "/static/editor.js"):
         assert _get(server, path, token=False)[0] == 403, path
         assert _get(server, path + "?token=wrong", token=False)[0] == 403, path
     assert _get(server, "/api/faces")[0] == 200
+    code, thumb = _get(server, "/thumb/1")
+    assert code == 200 and thumb[:2] == b"\xff\xd8"  # a JPEG for the face list
 
 
 def test_paths_outside_the_faces_are_refused(server, faces):

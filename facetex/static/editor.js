@@ -47,7 +47,8 @@ function renderList() {
     if (k === ed.current) li.className = "current";
     const flag = f.flag != null ? `<span class="flag" title="expected error">${f.flag.toFixed(3)}</span>` : "";
     const state = ed.dirty.has(k) ? "unsaved" : (f.saved ? "saved" : "");
-    li.innerHTML = `<span>${f.name}</span><span>${flag} <span class="state">${state}</span></span>`;
+    li.innerHTML = `<img src="thumb/${k}?token=${token}" alt=""><span class="name">${f.name}<br>${flag} ` +
+      `<span class="state">${state}</span></span>`;
     li.onclick = () => load(k);
     ul.appendChild(li);
   });
