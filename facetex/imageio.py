@@ -186,8 +186,13 @@ def to_float_rgb(raw: np.ndarray, path: str | os.PathLike = "<array>") -> np.nda
 
 
 def to_uint8(image: np.ndarray) -> np.ndarray:
-    """float RGB in [0, 1] -> uint8, rounded to nearest and clipped."""
-    return np.clip(np.rint(np.asarray(image, dtype=np.float32) * 255.0), 0, 255).astype(np.uint8)
+    """float RGB in [0, 1] -> uint8, rounded to nearest (half to even, as ``np.rint``) and clipped.
+
+    >>> to_uint8(np.array([[-0.1, 0.5 / 255, 1.5 / 255, 1.2]], np.float32)).tolist()
+    [[0, 0, 2, 255]]
+    """
+    # Negatives to 0 first (convertScaleAbs takes |x|), then one pass: scale, round, saturate at 255.
+    return cv2.convertScaleAbs(np.maximum(np.asarray(image, dtype=np.float32), np.float32(0)), alpha=255.0)
 
 
 def encode_image(image: np.ndarray, ext: str) -> bytes:

@@ -146,9 +146,19 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
     template = subject.template.with_points(new)
     if texture != 0:
-        # As many levels as the whole image has, so the texture does not depend on the box.
-        out = transform_texture(out, c_s, c_p1, c_p2, template.with_points(new - offset), amount=texture,
-                                options=topt, layout=subject.layout, levels=default_levels(size))
+        # As many levels as the whole image has, so the texture does not depend on the box; with the face
+        # mask, only the face's own box (phase-aligned, with margin) is analysed: elsewhere nothing changes.
+        levels = default_levels(size)
+        local = template.with_points(new - offset)
+        (bx, by, bw, bh) = (0, 0, fw, fh)
+        if topt.mask == "face":
+            bx, by, bw, bh = _face_box(local, subject.layout, (fh, fw), 2 ** levels)
+        crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
+        tex = transform_texture(crop(out), crop(c_s), crop(c_p1), crop(c_p2),
+                                local.with_points(local.points - [bx, by]), amount=texture, options=topt,
+                                layout=subject.layout, levels=levels)
+        out = out.copy() if out is c_s else out
+        out[by:by + bh, bx:bx + bw] = tex
     if alpha is not None:
         own = subject.pixels()[:, :, :3]
         whole = own.copy()
@@ -156,6 +166,19 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         whole[y0:y0 + fh, x0:x0 + fw] = box + alpha[:, :, None] * (out - box)  # the subject where alpha is 0
         out = whole
     return subject.evolve(template, out)
+
+
+def _face_box(template, layout, size: tuple[int, int], step: int) -> tuple[int, int, int, int]:
+    """The box (x, y, w, h) holding the feathered face mask plus ``HEAD_MARGIN``, starting on multiples of
+    ``step`` (so the pyramid keeps the same samples), clipped to ``size`` (h, w)."""
+    from .texture import feather_width
+
+    h, w = size
+    pts = template.points[layout.face_points()] if layout is not None else template.points
+    reach = 3 * feather_width(template.points, layout, size) + HEAD_MARGIN
+    x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
+    x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
+    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
 def head_unit(points: np.ndarray, layout) -> float:

@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["facetex.options", "facetex.fill", "facetex.masks"]
+MODULES = ["facetex.options", "facetex.fill", "facetex.masks", "facetex.imageio"]
 
 
 @pytest.mark.parametrize("name", MODULES)
