@@ -130,13 +130,12 @@ def train_shape_model(shapes: np.ndarray, variance_kept: float = VARIANCE_KEPT, 
     Keeps the fewest modes that explain ``variance_kept`` of the variance (at
     most ``max_modes``, and never more than ``N - 1``).
     """
+    from facetex.pca import PCAModel
+
     mean, aligned = align_shapes(np.asarray(shapes, dtype=np.float64))
     m = mean.ravel()
     # Tangent space: scale each shape so that y . mean = mean . mean
-    X = np.stack([a.ravel() * float(m @ m) / float(a.ravel() @ m) for a in aligned]) - m
-    _, s, vt = np.linalg.svd(X, full_matrices=False)
-    var = s ** 2 / max(len(X) - 1, 1)
-    frac = np.cumsum(var) / var.sum()
-    k = int(np.searchsorted(frac, variance_kept) + 1)
-    k = min(k, len(X) - 1, max_modes or k)
-    return ShapeModel(mean, vt[:k], var[:k], limit)
+    X = np.stack([a.ravel() * float(m @ m) / float(a.ravel() @ m) for a in aligned])
+    pca = PCAModel.fit(X, float(variance_kept), centre=m)  # about the Procrustes mean, in its tangent space
+    k = min(pca.n_components, max_modes or pca.n_components)
+    return ShapeModel(mean, pca.components[:k], pca.variances[:k], limit)

@@ -5,7 +5,7 @@ import importlib
 
 import pytest
 
-MODULES = ["facetex.options", "facetex.fill", "facetex.masks", "facetex.imageio"]
+MODULES = ["facetex.options", "facetex.fill", "facetex.masks", "facetex.imageio", "facetex.pca"]
 
 
 @pytest.mark.parametrize("name", MODULES)
