@@ -109,12 +109,19 @@ def cmd_average(args) -> int:
     faces = _faces_from_args(args.faces, args.skip_bad, args.layout)
     out_img, out_tem = _output_paths(args.output, [f.path for f in faces])
     t0 = time.perf_counter()
+    skipped = []  # faces whose pixels turned out unusable (with --skip-bad)
+
+    def warn(line):
+        skipped.append(line)
+        _warn(line)
+
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
                     texture_options=from_arguments(TextureOptions, args),
                     warp_options=from_arguments(WarpOptions, args), workers=args.workers, progress=True,
-                    skip_bad=args.skip_bad, warn=_warn)
+                    skip_bad=args.skip_bad, warn=warn)
     write_face(out_img, proto)
-    _report(args, f"averaged {len(faces)} faces into {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
+    _report(args, f"averaged {len(faces) - len(skipped)} faces into {out_img} (+ {out_tem.name}) in "
+                  f"{time.perf_counter() - t0:.2f} s")
     return 0
 
 

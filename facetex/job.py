@@ -300,8 +300,7 @@ def _check_argv(verb: str, argv: list[str]) -> argparse.Namespace:
     def error(message):
         raise _ArgError(message)
 
-    for parser in [p]:
-        parser.error = error  # argparse would print usage and exit
+    p.error = error  # argparse would print the usage and exit
     return p.parse_args(argv[1:])
 
 

@@ -307,7 +307,7 @@ def test_skip_bad_means_it(lab, tmp_path, bad):
     assert "Traceback" not in res.err
     skipped = [ln for ln in res.err.splitlines() if ln.startswith("facetex: skipped:")]
     assert len(skipped) == 1 and Path(bad).stem in skipped[0], res.err
-    assert "averaged 2 faces" in res.out or "averaged 3 faces" in res.out
+    assert f"averaged {2 if bad == 'cut.jpg' else 3} faces" in res.out  # the faces actually used
     assert (tmp_path / "p.png").exists() and (tmp_path / "p.tem").exists()
 
 
