@@ -432,8 +432,11 @@ def _expand(raw: dict, name: str, verb: str, base: Path, root: Path, planned: di
         if verb == "align" and not any(k in options for k in ("to", "reference")):
             kind = "all"  # aligned to each other: one item sees every face
         if kind == "each":
+            single_file = out.suffix.lower() in IMAGE_SUFFIXES and verb != "delineate"
+            if single_file and len(files) > 1:
+                problems.add(where, f"{len(files)} faces need an output folder, not the image name {out.name}")
             for f in files:
-                dest = out / (f.name if verb == "delineate" else f"{f.stem}.png")
+                dest = out if single_file else out / (f.name if verb == "delineate" else f"{f.stem}.png")
                 items.append(_item(verb, name, f.name, [f], dest, options, base, planned, where, problems))
         elif kind == "pair":
             if len(files) != 2:

@@ -314,3 +314,25 @@ inputs = ["@older"]
         code, _, err = run(capsys, "run", job, "-o", tmp_path / "dask", "--scheduler", cluster.scheduler_address)
     assert code == 0, err
     assert tree(tmp_path / "dask") == tree(tmp_path / "local") and len(tree(tmp_path / "local")) == 8
+
+
+def test_a_single_face_step_may_name_its_output_file(tmp_path, capsys):
+    (tmp_path / "job.toml").write_text(f"""
+[[step]]
+name = "m"
+verb = "mirror"
+inputs = ["{DEMO}/young.png"]
+output = "young_mirrored.png"
+[[step]]
+name = "two"
+verb = "mirror"
+inputs = ["{DEMO}/young.png", "{DEMO}/old.png"]
+output = "both.png"
+""")
+    code, _, err = run(capsys, "run", tmp_path / "job.toml", "--dry-run")
+    assert code == 1 and "need an output folder" in err
+    text = (tmp_path / "job.toml").read_text()
+    (tmp_path / "job.toml").write_text(text[: text.index('[[step]]\nname = "two"')])
+    code, _, err = run(capsys, "run", tmp_path / "job.toml")
+    assert code == 0, err
+    assert (tmp_path / "out" / "young_mirrored.png").exists() and (tmp_path / "out" / "young_mirrored.tem").exists()
