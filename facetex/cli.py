@@ -8,6 +8,7 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 import time
 from pathlib import Path
@@ -78,6 +79,12 @@ Writes OUTPUT/manifest.jsonl and OUTPUT/report.html.""",
 Opens the faces in your browser: drag points, undo, re-fit the rest with the
 shape model, save (the previous .tem is kept as .tem~). Only this machine can
 connect, and only with the token in the printed URL.""",
+    "model build": """examples:
+  facetex model build london/ -o london.npz --covariates london_info.csv --id-column face_id
+  facetex model build faces/*.jpg -o shape_only.npz --parts shape
+
+Faces are matched to covariate rows by their stem or the part before its
+first '_' (001 matches 001_03.jpg); empty and NA cells are missing values.""",
     "demo": """examples:
   facetex demo
   facetex demo -o demo_out
@@ -344,6 +351,43 @@ def cmd_edit(args) -> int:
     return 0
 
 
+def cmd_model_build(args) -> int:
+    from .imageio import atomic_write_bytes
+    from .model import build, read_covariates
+
+    out = Path(args.output)
+    if out.suffix != ".npz":
+        raise FacetexError("the model file's name must end in .npz", out)
+    faces = _faces_from_args(args.faces, args.skip_bad, args.layout)
+    parts = [p for p in args.parts.split(",") if p]
+    covariates = levels = missing = {}
+    if args.covariates:  # checked before the long part
+        covariates, levels, missing = read_covariates(args.covariates, [f.name for f in faces], args.id_column)
+    from .batch import make_folder
+
+    make_folder(out.parent if str(out.parent) else ".")
+    t0 = time.perf_counter()
+    model = build(faces, parts, args.variance, workers=args.workers, progress=True)
+    model.covariates, model.levels = covariates, levels
+    model.save(out)
+    vars_rows = ["part,PC,variance,percent,cumulative"] + [f"{p},{i},{v:.6g},{pc:.3f},{cum:.3f}"
+                                                            for p, i, v, pc, cum in model.variance_rows()]
+    head = ["face"] + [f"{p}_PC{i + 1}" for p in model.parts for i in range(model.parts[p].n_components)] + \
+        list(covariates)
+    rows = [",".join(head)]
+    for k, name in enumerate(model.names):
+        vals = [f"{x:.6g}" for p in model.parts for x in model.parts[p].to_sd(model.scores[p][k])]
+        vals += ["" if math.isnan(v[k]) else f"{v[k]:g}" for v in covariates.values()]
+        rows.append(",".join([name] + vals))
+    atomic_write_bytes(out.with_suffix(".vars.csv"), ("\n".join(vars_rows) + "\n").encode())
+    atomic_write_bytes(out.with_suffix(".scores.csv"), ("\n".join(rows) + "\n").encode())
+    kept = ", ".join(f"{p} {m.n_components} PCs" for p, m in model.parts.items())
+    gaps = "".join(f"; {c}: {n} faces without a value" for c, n in missing.items() if n)
+    _report(args, f"modelled {len(faces)} faces ({kept}) in {time.perf_counter() - t0:.1f} s; wrote {out}, "
+                  f"{out.with_suffix('.vars.csv').name}, {out.with_suffix('.scores.csv').name}{gaps}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -499,6 +543,25 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--port", type=int, default=0, help="port on 127.0.0.1 (default: any free one)")
     p.add_argument("--no-browser", action="store_true", help="print the URL without opening a browser")
     p.set_defaults(func=cmd_edit)
+
+    p = add("model", "statistical face model: PCA of shape, colour and wavelet-magnitude texture")
+    msub = p.add_subparsers(dest="model_command", metavar="ACTION")
+    m = msub.add_parser("build", help="build a model of delineated faces",
+                        description="PCA of shape, colour and wavelet-magnitude texture in the mean-shape frame",
+                        epilog=EXAMPLES["model build"], formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images, or folders of them")
+    m.add_argument("-o", "--output", required=True, metavar="MODEL.npz",
+                   help="the model; MODEL.vars.csv and MODEL.scores.csv are written beside it")
+    m.add_argument("--parts", default="shape,colour,texture", help="which parts (default all three)")
+    m.add_argument("--variance", type=float, default=0.98, help="fraction of each part's variance to keep")
+    m.add_argument("--covariates", metavar="CSV", help="a table of covariates per face (ages, ratings...)")
+    m.add_argument("--id-column", default="face_id", help="the CSV column naming the faces (default face_id)")
+    _add_layout(m)
+    m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
+    m.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
+    m.set_defaults(func=cmd_model_build)
+    p.set_defaults(func=lambda a, parser=p: (parser.print_help(), 2)[1])  # `facetex model` alone: its help
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")
     p.add_argument("-o", "--output", default="facetex_demo", metavar="DIR", help="output folder (default ./facetex_demo)")

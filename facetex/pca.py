@@ -73,7 +73,7 @@ class PCAModel:
         mean to vary about (a shape model's Procrustes mean in its tangent
         space) instead of the samples' own.
         """
-        acc = _Accumulator(max_components, centre)
+        acc = PCAAccumulator(max_components, centre)
         for block in _batches(samples, batch):
             acc.add(block)
         return acc.model(n_components)
@@ -186,10 +186,14 @@ def _batches(samples, batch: int):
         yield np.stack(pending)
 
 
-class _Accumulator:
-    """Streaming first and second moments: exact covariance, or a merged SVD for large ``d``."""
+class PCAAccumulator:
+    """Streaming first and second moments: exact covariance, or a merged SVD for large ``d``.
 
-    def __init__(self, max_components: int | None, centre: np.ndarray | None = None):
+    ``add(batch)`` as samples arrive (``(n_i, d)``), then ``model(n_components)``: several models can
+    be fitted from one pass over the faces.
+    """
+
+    def __init__(self, max_components: int | None = None, centre: np.ndarray | None = None):
         self.n = 0
         self.centre = None if centre is None else np.asarray(centre, dtype=np.float64).ravel()
         self.mean = None if centre is None else self.centre.copy()

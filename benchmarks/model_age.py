@@ -1,0 +1,90 @@
+"""Cross-validated age prediction from the statistical face model's parts (the issue's protocol).
+
+    python benchmarks/model_age.py [--repeats 20]
+
+Features of the 100 aged London faces (:mod:`facetex.model`: shape, Lab
+colour, log smoothed-magnitude texture in the mean-shape frame); inside each
+fold of a 5-fold CV repeated ``--repeats`` times, each part's PCA (98 % of its
+variance) is refitted on the training faces, each part's scores are
+standardised, and a ridge regression (penalty chosen by inner CV) predicts
+age. Prints r and MAE per part and for combinations, against predicting the
+mean; and the cross-validated AUC of sex.
+"""
+
+from __future__ import annotations
+
+import warnings
+
+warnings.filterwarnings("ignore", category=FutureWarning)  # scikit-learn API notices
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import DATA, ages, table  # noqa: E402
+
+from facetex.face import read_face  # noqa: E402
+from facetex.model import PARTS, ModelFrame  # noqa: E402
+from facetex.parallel import imap  # noqa: E402
+from facetex.pca import PCAModel  # noqa: E402
+
+
+def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = False):
+    from sklearn.linear_model import LogisticRegressionCV, RidgeCV
+    from sklearn.metrics import roc_auc_score
+    from sklearn.model_selection import KFold
+
+    preds = np.zeros((repeats, len(y)))
+    for r in range(repeats):
+        for train, test in KFold(5, shuffle=True, random_state=r).split(y):
+            tr, te = [], []
+            for p in parts:
+                pca = PCAModel.fit(features[p][train], 0.98)
+                s_tr, s_te = pca.to_sd(pca.project(features[p][train])), pca.to_sd(pca.project(features[p][test]))
+                tr.append(s_tr / np.sqrt(s_tr.shape[1]))  # each part weighs the same
+                te.append(s_te / np.sqrt(s_tr.shape[1]))
+            Xtr, Xte = np.hstack(tr), np.hstack(te)
+            if classify:
+                m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000, scoring="neg_log_loss").fit(Xtr, y[train])
+                preds[r, test] = m.predict_proba(Xte)[:, 1]
+            else:
+                m = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(Xtr, y[train])
+                preds[r, test] = m.predict(Xte)
+    if classify:
+        return float(np.mean([roc_auc_score(y, p) for p in preds]))
+    rs = [np.corrcoef(p, y)[0, 1] for p in preds]
+    maes = [np.abs(p - y).mean() for p in preds]
+    return float(np.mean(rs)), float(np.mean(maes))
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--repeats", type=int, default=20)
+    args = ap.parse_args()
+    a = ages()
+    ids = sorted(a)
+    faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
+    frame = ModelFrame.from_faces(faces)
+    frame.features(faces[0])
+    feats = list(imap(frame.features, faces))
+    F = {p: np.stack([f[p] for f in feats]) for p in PARTS}
+    y = np.array([a[i] for i in ids], float)
+    rows = [("predict the mean", "", f"{np.abs(y - y.mean()).mean():.2f}")]
+    for parts in (["shape"], ["colour"], ["texture"], ["colour", "texture"], ["shape", "colour", "texture"]):
+        r, mae = cv(F, y, parts, args.repeats)
+        rows.append((" + ".join(parts), f"{r:.2f}", f"{mae:.2f}"))
+    table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r", "MAE y"))
+    import csv
+
+    with open(DATA / "london_info.csv") as fh:
+        sex = {r["face_id"]: r["face_gender"] for r in csv.DictReader(fh)}
+    s = np.array([sex[i] == "male" for i in ids], float)
+    print(f"sex AUC (all three parts): {cv(F, s, PARTS, max(2, args.repeats // 4), classify=True):.3f}")
+
+
+if __name__ == "__main__":
+    main()

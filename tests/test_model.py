@@ -1,0 +1,77 @@
+"""The statistical face model: building it from London faces, its tables, and bad covariate files."""
+
+import csv
+
+import numpy as np
+import pytest
+
+from facetex.cli import main
+from facetex.model import FaceModel
+
+
+def run(capsys, *argv):
+    code = main([str(a) for a in argv])
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def twelve(london, tmp_path_factory):
+    import shutil
+
+    d = tmp_path_factory.mktemp("twelve")
+    for p in sorted(london.glob("*_03.jpg"))[:12]:
+        shutil.copy(p, d)
+        shutil.copy(p.with_suffix(".tem"), d)
+    return d
+
+
+def test_model_build_writes_the_model_and_its_tables(twelve, london, tmp_path, capsys):
+    out = tmp_path / "m.npz"
+    code, stdout, err = run(capsys, "model", "build", twelve, "-o", out, "--covariates",
+                            london / "london_info.csv")
+    assert code == 0, err
+    model = FaceModel.load(out)
+    assert set(model.parts) == {"shape", "colour", "texture"} and len(model.names) == 12
+    rows = list(csv.DictReader(open(out.with_suffix(".vars.csv"))))
+    for part in model.parts:
+        cum = [float(r["cumulative"]) for r in rows if r["part"] == part]
+        assert cum == sorted(cum) and 90 < cum[-1] <= 100.0001
+        assert len(cum) == model.parts[part].n_components <= 11
+    scores = list(csv.DictReader(open(out.with_suffix(".scores.csv"))))
+    assert [r["face"] for r in scores] == model.names
+    assert {"face_age", "face_gender"} <= set(scores[0])
+    assert set(r["face_gender"] for r in scores) <= {"0", "1"} and model.levels["face_gender"] == ["female", "male"]
+    sd = np.array([[float(r[f"texture_PC{i + 1}"]) for i in range(3)] for r in scores])
+    assert np.allclose(sd, model.parts["texture"].to_sd(model.scores["texture"][:, :3]), rtol=1e-4, atol=1e-5)
+    # The training faces' scores are centred and have the component variances.
+    t = model.scores["texture"]
+    assert np.allclose(t.mean(axis=0), 0, atol=1e-6 * np.abs(t).max())
+    assert np.allclose(t.var(axis=0, ddof=1), model.parts["texture"].variances, rtol=1e-6)
+
+
+def test_bad_covariate_files_are_one_line_and_write_nothing(twelve, london, tmp_path, capsys):
+    rows = list(csv.DictReader(open(london / "london_info.csv")))
+    cases = {
+        "missing.csv": ([r for r in rows if r["face_id"] != "003"], "no row for face 003"),
+        "twice.csv": (rows + [rows[0]], "2 rows match face 001"),
+        "letters.csv": ([dict(r, face_age="old" if r["face_id"] == "005" else r["face_age"]) for r in rows],
+                        "column 'face_age' is numeric but has the value 'old'"),
+    }
+    for name, (table, needle) in cases.items():
+        with open(tmp_path / name, "w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(table)
+        out = tmp_path / f"{name}.npz"
+        code, _, err = run(capsys, "model", "build", twelve, "-o", out, "--covariates", tmp_path / name)
+        assert code == 1 and needle in err and len(err.strip().splitlines()) == 1, err
+        assert not out.exists()
+    code, _, err = run(capsys, "model", "build", twelve, "-o", tmp_path / "x.npz", "--covariates",
+                       london / "london_info.csv", "--id-column", "nope")
+    assert code == 1 and "no column 'nope'" in err
+    (tmp_path / "junk.npz").write_bytes(b"junk")
+    from facetex.errors import FacetexError
+
+    with pytest.raises(FacetexError, match="junk.npz"):
+        FaceModel.load(tmp_path / "junk.npz")
