@@ -44,9 +44,11 @@ def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = Fals
             tr, te = [], []
             for p in parts:
                 pca = PCAModel.fit(features[p][train], 0.98)
-                s_tr, s_te = pca.to_sd(pca.project(features[p][train])), pca.to_sd(pca.project(features[p][test]))
-                tr.append(s_tr / np.sqrt(s_tr.shape[1]))  # each part weighs the same
-                te.append(s_te / np.sqrt(s_tr.shape[1]))
+                # Scores as they are (the leading components carry the most), each part scaled to unit
+                # total variance so that no part outweighs another by its units alone.
+                k = np.sqrt(pca.total_variance)
+                tr.append(pca.project(features[p][train]) / k)
+                te.append(pca.project(features[p][test]) / k)
             Xtr, Xte = np.hstack(tr), np.hstack(te)
             if classify:
                 m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000, scoring="neg_log_loss").fit(Xtr, y[train])

@@ -37,6 +37,9 @@ from .pca import PCAAccumulator, PCAModel
 FRAME = 448
 TEXTURE_GRID = 28
 COLOUR_GRID = 56
+#: A grid cell counts when this much of it lies inside the face (0.5 and a 112 grid for colour
+#: measured the same age prediction within noise).
+CELL_INSIDE = 0.99
 LEVELS = 4
 PARTS = ("shape", "colour", "texture")
 FORMAT = "facetex-model-1"
@@ -74,8 +77,8 @@ class ModelFrame:
             from .template import Template
 
             inside = face_mask(Template(self.shape), self.size, layout, feather=0) > 0.5
-            self._texture_cells = _cells(inside, TEXTURE_GRID) > 0.99
-            self._colour_cells = _cells(inside, COLOUR_GRID) > 0.99
+            self._texture_cells = _cells(inside, TEXTURE_GRID) > CELL_INSIDE
+            self._colour_cells = _cells(inside, COLOUR_GRID) > CELL_INSIDE
 
     def features(self, face: Face) -> dict[str, np.ndarray]:
         """The three parts of one face (see the module notes)."""
