@@ -388,6 +388,31 @@ def cmd_model_build(args) -> int:
     return 0
 
 
+def cmd_model_direction(args) -> int:
+    import numpy as np
+
+    from .model import FaceModel, covariation, predict_cv
+
+    model = FaceModel.load(args.model)
+    if args.covariate not in model.covariates:
+        raise FacetexError(f"the model has no covariate {args.covariate!r} (it has: "
+                           f"{', '.join(model.covariates) or 'none; build it with --covariates'})", args.model)
+    values = model.covariates[args.covariate]
+    print(f"{args.covariate}: {int((~np.isnan(values)).sum())} faces with a value"
+          f"{f', {int(np.isnan(values).sum())} without (left out)' if np.isnan(values).any() else ''}")
+    parts = list(model.parts)
+    combos = [[p] for p in parts] + ([parts] if len(parts) > 1 else [])
+    for combo in combos:
+        res = predict_cv(model, args.covariate, combo, repeats=args.repeats)
+        fig = f"AUC {res['auc']:.3f}" if "auc" in res else \
+            f"r {res['r']:.2f}, MAE {res['mae']:.2f} (predicting the mean: {res['mae_mean']:.2f})"
+        print(f"  {' + '.join(combo):26s} {fig}")
+    model.directions[args.covariate] = {p: covariation(model.scores[p], values) for p in parts}
+    model.save(args.model)
+    _report(args, f"stored the {args.covariate} direction of every part in {args.model}")
+    return 0
+
+
 def cmd_demo(args) -> int:
     from .demo import run_demo
 
@@ -561,6 +586,16 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     m.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
     m.set_defaults(func=cmd_model_build)
+    m = msub.add_parser("direction", help="predict a covariate from the model and store how faces change with it",
+                        description="cross-validated prediction of a covariate (r, MAE; AUC for two levels) per "
+                                    "part and combined, and the co-variation direction (Blanz & Vetter) stored in "
+                                    "the model", epilog="examples:\n  facetex model direction london.npz --covariate "
+                                    "face_age", formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("model", metavar="MODEL.npz")
+    m.add_argument("--covariate", required=True)
+    m.add_argument("--repeats", type=int, default=20, help="repeats of the 5-fold CV (default 20)")
+    m.set_defaults(func=cmd_model_direction)
     p.set_defaults(func=lambda a, parser=p: (parser.print_help(), 2)[1])  # `facetex model` alone: its help
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")

@@ -107,6 +107,11 @@ class FaceModel:
     scores: dict[str, np.ndarray]
     covariates: dict[str, np.ndarray] = field(default_factory=dict)
     levels: dict[str, list[str]] = field(default_factory=dict)  # text covariates: the two levels (0, 1)
+    directions: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # covariate -> part -> scores/unit
+
+    def direction(self, covariate: str, part: str) -> np.ndarray:
+        """How the part's features change per unit of ``covariate``, in feature space ``(d,)``."""
+        return self.directions[covariate][part] @ self.parts[part].components[: len(self.directions[covariate][part])]
 
     def variance_rows(self) -> list[tuple]:
         """``(part, PC, variance, percent, cumulative percent)`` for every component."""
@@ -126,12 +131,16 @@ class FaceModel:
         arrays = {"format": np.array(FORMAT), "frame_shape": self.frame.shape,
                   "meta": np.array(json.dumps({"size": list(self.frame.size), "layout": self.frame.layout,
                                                "names": self.names, "parts": list(self.parts),
-                                               "covariates": list(self.covariates), "levels": self.levels}))}
+                                               "covariates": list(self.covariates), "levels": self.levels,
+                                               "directions": {c: list(p) for c, p in self.directions.items()}}))}
         for part, m in self.parts.items():
             arrays.update(m.to_arrays(f"{part}_"))
             arrays[f"{part}_scores"] = self.scores[part]
         for name, v in self.covariates.items():
             arrays[f"covariate_{name}"] = v
+        for name, parts in self.directions.items():
+            for part, d in parts.items():
+                arrays[f"direction_{name}__{part}"] = d
         buf = io.BytesIO()
         np.savez_compressed(buf, **arrays)
         atomic_write_bytes(path, buf.getvalue())
@@ -151,9 +160,12 @@ class FaceModel:
                 raise ValueError("not a facetex face model")
             meta = json.loads(str(a["meta"]))
             parts = {p: PCAModel.from_arrays(a, f"{p}_") for p in meta["parts"]}
+            directions = {c: {p: np.asarray(a[f"direction_{c}__{p}"]) for p in ps}
+                          for c, ps in meta.get("directions", {}).items()}
             return cls(ModelFrame(np.asarray(a["frame_shape"]), tuple(meta["size"]), meta["layout"]), parts,
                        list(meta["names"]), {p: np.asarray(a[f"{p}_scores"]) for p in parts},
-                       {c: np.asarray(a[f"covariate_{c}"], float) for c in meta["covariates"]}, meta.get("levels", {}))
+                       {c: np.asarray(a[f"covariate_{c}"], float) for c in meta["covariates"]},
+                       meta.get("levels", {}), directions)
         except (KeyError, ValueError, TypeError) as exc:
             raise FacetexError(f"malformed face model ({exc})", path) from None
 
@@ -244,3 +256,59 @@ def _is_number(text: str) -> bool:
         return True
     except ValueError:
         return False
+
+
+def covariation(scores: np.ndarray, values: np.ndarray) -> np.ndarray:
+    """Blanz & Vetter's attribute direction: how the scores change per unit of the covariate.
+
+    ``sum_i (c_i - mean c)(s_i - mean s) / sum_i (c_i - mean c)^2`` over the faces
+    with a value: the regression of the features on the covariate, which is
+    what *making a face older* means (unlike the coefficients of a predictor).
+    """
+    ok = ~np.isnan(values)
+    c = values[ok] - values[ok].mean()
+    s = scores[ok] - scores[ok].mean(axis=0)
+    return (c @ s) / max(float(c @ c), 1e-300)
+
+
+def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: int = 5, repeats: int = 20) -> dict:
+    """Cross-validated prediction of a covariate from the model's scores (ridge; logistic for 0/1).
+
+    The PCAs are the model's own (fitted on every face), so this is a little
+    optimistic next to refitting them inside each fold
+    (``benchmarks/model_age.py`` does that). Returns r and MAE (or AUC), the
+    mean-prediction MAE and how many faces had a value.
+    """
+    import warnings
+
+    from sklearn.model_selection import KFold
+
+    y = model.covariates[covariate]
+    ok = ~np.isnan(y)
+    X = np.hstack([model.scores[p][ok] / np.sqrt(model.parts[p].total_variance) for p in parts])
+    y = y[ok]
+    binary = covariate in model.levels
+    preds = np.zeros((repeats, len(y)))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for r in range(repeats):
+            for train, test in KFold(folds, shuffle=True, random_state=r).split(X):
+                if binary:
+                    from sklearn.linear_model import LogisticRegressionCV
+
+                    m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000).fit(X[train], y[train])
+                    preds[r, test] = m.predict_proba(X[test])[:, 1]
+                else:
+                    from sklearn.linear_model import RidgeCV
+
+                    preds[r, test] = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(X[train], y[train]).predict(X[test])
+    out = {"n": int(ok.sum()), "missing": int((~ok).sum())}
+    if binary:
+        from sklearn.metrics import roc_auc_score
+
+        out["auc"] = float(np.mean([roc_auc_score(y, p) for p in preds]))
+    else:
+        out["r"] = float(np.mean([np.corrcoef(p, y)[0, 1] for p in preds]))
+        out["mae"] = float(np.mean([np.abs(p - y).mean() for p in preds]))
+        out["mae_mean"] = float(np.abs(y - y.mean()).mean())
+    return out

@@ -75,3 +75,31 @@ def test_bad_covariate_files_are_one_line_and_write_nothing(twelve, london, tmp_
 
     with pytest.raises(FacetexError, match="junk.npz"):
         FaceModel.load(tmp_path / "junk.npz")
+
+
+@pytest.mark.data
+def test_the_age_direction_agrees_with_the_prototypes_texture_difference(london, prototypes, tmp_path, capsys):
+    """How texture co-varies with age (Blanz & Vetter) points the way old minus young prototypes differ."""
+    from facetex.face import read_face
+    from facetex.model import build, covariation, read_covariates
+
+    faces = [read_face(p) for p in sorted(london.glob("*_03.jpg"))]
+    model = build(faces)
+    values, _, missing = read_covariates(london / "london_info.csv", model.names, "face_id")
+    assert missing["face_age"] == 2  # the shared table's two NA ages are missing values, not errors
+    d = model.parts["texture"].components.T @ covariation(model.scores["texture"], values["face_age"])
+    frame = model.frame
+    diff = frame.features(prototypes["old_textured"])["texture"] - frame.features(prototypes["young_textured"])["texture"]
+    cosine = float(d @ diff / np.linalg.norm(d) / np.linalg.norm(diff))
+    assert cosine >= 0.5, cosine
+    # The command line stores it, and reports the cross-validated predictor.
+    model.covariates = values
+    model.save(tmp_path / "m.npz")
+    code, out, err = run(capsys, "model", "direction", tmp_path / "m.npz", "--covariate", "face_age",
+                         "--repeats", "2")
+    assert code == 0, err
+    assert "2 without (left out)" in out and "texture" in out
+    from facetex.model import FaceModel
+
+    stored = FaceModel.load(tmp_path / "m.npz").direction("face_age", "texture")
+    assert np.allclose(stored, d)
