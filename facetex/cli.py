@@ -372,19 +372,52 @@ def cmd_model_build(args) -> int:
     model.save(out)
     vars_rows = ["part,PC,variance,percent,cumulative"] + [f"{p},{i},{v:.6g},{pc:.3f},{cum:.3f}"
                                                             for p, i, v, pc, cum in model.variance_rows()]
-    head = ["face"] + [f"{p}_PC{i + 1}" for p in model.parts for i in range(model.parts[p].n_components)] + \
-        list(covariates)
-    rows = [",".join(head)]
-    for k, name in enumerate(model.names):
-        vals = [f"{x:.6g}" for p in model.parts for x in model.parts[p].to_sd(model.scores[p][k])]
-        vals += ["" if math.isnan(v[k]) else f"{v[k]:g}" for v in covariates.values()]
-        rows.append(",".join([name] + vals))
     atomic_write_bytes(out.with_suffix(".vars.csv"), ("\n".join(vars_rows) + "\n").encode())
-    atomic_write_bytes(out.with_suffix(".scores.csv"), ("\n".join(rows) + "\n").encode())
+    atomic_write_bytes(out.with_suffix(".scores.csv"),
+                       _scores_table(model, model.names, model.scores, covariates).encode())
     kept = ", ".join(f"{p} {m.n_components} PCs" for p, m in model.parts.items())
     gaps = "".join(f"; {c}: {n} faces without a value" for c, n in missing.items() if n)
     _report(args, f"modelled {len(faces)} faces ({kept}) in {time.perf_counter() - t0:.1f} s; wrote {out}, "
                   f"{out.with_suffix('.vars.csv').name}, {out.with_suffix('.scores.csv').name}{gaps}")
+    return 0
+
+
+def _scores_table(model, names, scores_by_part, extra=None) -> str:
+    head = ["face"] + [f"{p}_PC{i + 1}" for p in model.parts for i in range(model.parts[p].n_components)] + \
+        list(extra or {})
+    rows = [",".join(head)]
+    for k, name in enumerate(names):
+        vals = [f"{x:.6g}" for p in model.parts for x in model.parts[p].to_sd(scores_by_part[p][k])]
+        vals += ["" if math.isnan(v[k]) else f"{v[k]:g}" for v in (extra or {}).values()]
+        rows.append(",".join([name] + vals))
+    return "\n".join(rows) + "\n"
+
+
+def cmd_model_project(args) -> int:
+    from .batch import output_pair
+    from .imageio import atomic_write_bytes
+    from .model import FaceModel
+    from .parallel import imap
+    from .progress import track
+
+    model = FaceModel.load(args.model)
+    out = Path(args.output)
+    if out.suffix.lower() != ".csv":
+        raise FacetexError("the scores file's name must end in .csv", out)
+    faces = _faces_from_args(args.faces, args.skip_bad, args.layout)
+    n = len(model.frame.shape)
+    for f in faces:
+        if f.template.n_points != n:
+            raise FacetexError(f"template has {f.template.n_points} points; the model was built on {n}", f.path)
+    from .batch import make_folder
+
+    make_folder(out.parent if str(out.parent) else ".")
+    scores = {p: [] for p in model.parts}
+    for feats in track(imap(model.frame.features, faces), len(faces), "project", True):
+        for p in model.parts:
+            scores[p].append(model.parts[p].project(feats[p]))
+    atomic_write_bytes(out, _scores_table(model, [f.name for f in faces], scores).encode())
+    _report(args, f"projected {len(faces)} faces onto {args.model}; wrote {out} (scores in SD units)")
     return 0
 
 
@@ -586,6 +619,17 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     m.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
     m.set_defaults(func=cmd_model_build)
+    m = msub.add_parser("project", help="scores of faces on a model (a CSV, in SD units)",
+                        description="project faces onto a model's shape, colour and texture components",
+                        epilog="examples:\n  facetex model project london.npz new_faces/ -o new_scores.csv",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("model", metavar="MODEL.npz")
+    m.add_argument("faces", nargs="+", metavar="FACE")
+    m.add_argument("-o", "--output", required=True, metavar="SCORES.csv")
+    _add_layout(m)
+    m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
+    m.set_defaults(func=cmd_model_project)
     m = msub.add_parser("direction", help="predict a covariate from the model and store how faces change with it",
                         description="cross-validated prediction of a covariate (r, MAE; AUC for two levels) per "
                                     "part and combined, and the co-variation direction (Blanz & Vetter) stored in "

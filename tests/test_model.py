@@ -103,3 +103,23 @@ def test_the_age_direction_agrees_with_the_prototypes_texture_difference(london,
 
     stored = FaceModel.load(tmp_path / "m.npz").direction("face_age", "texture")
     assert np.allclose(stored, d)
+
+
+def test_projecting_the_training_faces_gives_their_stored_scores(twelve, tmp_path, capsys):
+    out = tmp_path / "m.npz"
+    assert run(capsys, "model", "build", twelve, "-o", out)[0] == 0
+    code, _, err = run(capsys, "model", "project", out, twelve, "-o", tmp_path / "again.csv")
+    assert code == 0, err
+    built = list(csv.DictReader(open(out.with_suffix(".scores.csv"))))
+    again = list(csv.DictReader(open(tmp_path / "again.csv")))
+    assert [r["face"] for r in again] == [r["face"] for r in built]
+    for a, b in zip(again, built):
+        assert all(abs(float(a[k]) - float(b[k])) < 1e-4 * max(1, abs(float(b[k]))) for k in a if k != "face")
+    # A face of another layout is refused with one line, and nothing is written.
+    from facetex.template import Template, write_tem
+    from facetex.imageio import write_image
+
+    write_image(tmp_path / "odd.png", np.zeros((60, 60, 3), np.float32))
+    write_tem(tmp_path / "odd.tem", Template(np.random.default_rng(0).uniform(10, 50, (7, 2))))
+    code, _, err = run(capsys, "model", "project", out, tmp_path / "odd.png", "-o", tmp_path / "odd.csv")
+    assert code == 1 and "7 points" in err and not (tmp_path / "odd.csv").exists()
