@@ -115,9 +115,7 @@ class ASMModel:
     # ---------------------------------------------------------------- file I/O
     def save(self, path: str | os.PathLike) -> None:
         """Write the model as compressed ``.npz`` (atomically)."""
-        import io
-
-        from facetex.imageio import atomic_write_bytes
+        from facetex.npzfile import save_npz
 
         arrays = {"format": np.array(FORMAT), "layout": np.array(json.dumps(self.layout.to_dict())),
                   "settings": np.array(json.dumps(self.settings.to_dict())),
@@ -131,9 +129,7 @@ class ASMModel:
                 arrays.update({f"p{k}_mean1": p.mean1, f"p{k}_icov1": p.icov1.astype(np.float16),
                                f"p{k}_mean2": p.mean2, f"p{k}_icov2": p.icov2.astype(np.float16),
                                f"p{k}_half": np.array(p.half), f"p{k}_has_normal": p.has_normal})
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
-        atomic_write_bytes(path, buf.getvalue())
+        save_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "ASMModel":
@@ -142,19 +138,10 @@ class ASMModel:
         Any problem (missing, truncated, not a model, a missing or malformed
         entry, inconsistent sizes) is one :class:`FacetexError` naming the file.
         """
-        import zipfile
-        import zlib
+        from facetex.npzfile import load_npz
 
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                a = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise FacetexError("model file not found", path) from None
-        except IsADirectoryError:
-            raise FacetexError("model file is a folder", path) from None
-        except (OSError, ValueError, EOFError, zipfile.BadZipFile, zlib.error) as exc:
-            raise FacetexError(f"not a facetex model file, or damaged ({type(exc).__name__})", path) from None
+        a = load_npz(path, "model file")
         if str(a.get("format", "")) != FORMAT:
             raise FacetexError(f"not a {FORMAT} model file", path)
         try:

@@ -394,7 +394,6 @@ def _scores_table(model, names, scores_by_part, extra=None) -> str:
 
 
 def cmd_model_project(args) -> int:
-    from .batch import output_pair
     from .imageio import atomic_write_bytes
     from .model import FaceModel
     from .parallel import imap

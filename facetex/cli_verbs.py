@@ -8,7 +8,6 @@ with a progress bar; a face that fails is reported and the rest go on.
 
 from __future__ import annotations
 
-import argparse
 from pathlib import Path
 
 from .errors import FacetexError

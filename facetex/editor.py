@@ -31,9 +31,7 @@ version as ``NAME.tem~``.
 from __future__ import annotations
 
 import json
-import math
 import mimetypes
-import os
 import re
 import secrets
 import shutil

@@ -124,9 +124,7 @@ class FaceModel:
         return rows
 
     def save(self, path: str | os.PathLike) -> None:
-        import io
-
-        from .imageio import atomic_write_bytes
+        from .npzfile import save_npz
 
         arrays = {"format": np.array(FORMAT), "frame_shape": self.frame.shape,
                   "meta": np.array(json.dumps({"size": list(self.frame.size), "layout": self.frame.layout,
@@ -141,20 +139,14 @@ class FaceModel:
         for name, parts in self.directions.items():
             for part, d in parts.items():
                 arrays[f"direction_{name}__{part}"] = d
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **arrays)
-        atomic_write_bytes(path, buf.getvalue())
+        save_npz(path, arrays)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "FaceModel":
+        from .npzfile import load_npz
+
         path = Path(path)
-        try:
-            with np.load(path, allow_pickle=False) as z:
-                a = {k: z[k] for k in z.files}
-        except FileNotFoundError:
-            raise FacetexError("model file not found", path) from None
-        except (OSError, ValueError, EOFError) as exc:
-            raise FacetexError(f"not a facetex face model, or damaged ({type(exc).__name__})", path) from None
+        a = load_npz(path, "face model")
         try:
             if str(a["format"]) != FORMAT:
                 raise ValueError("not a facetex face model")

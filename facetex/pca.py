@@ -27,8 +27,6 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass
-from pathlib import Path
-from typing import Iterable
 
 import numpy as np
 
@@ -141,26 +139,21 @@ class PCAModel:
         return cls(mean, comp, var, float(a[f"{prefix}total_variance"]), int(a[f"{prefix}n_samples"]))
 
     def save(self, path: str | os.PathLike) -> None:
-        import io
+        from .npzfile import save_npz
 
-        from .imageio import atomic_write_bytes
-
-        buf = io.BytesIO()
-        np.savez_compressed(buf, **self.to_arrays())
-        atomic_write_bytes(path, buf.getvalue())
+        save_npz(path, self.to_arrays())
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "PCAModel":
-        path = Path(path)
+        from .npzfile import load_npz
+
+        a = load_npz(path, "PCA model file")
         try:
-            with np.load(path, allow_pickle=False) as z:
-                if str(z["format"]) != FORMAT:
-                    raise ValueError("not a facetex PCA file")
-                return cls.from_arrays(z)
-        except FileNotFoundError:
-            raise FacetexError("PCA model file not found", path) from None
-        except (OSError, ValueError, KeyError, EOFError) as exc:
-            raise FacetexError(f"not a facetex PCA model file, or damaged ({exc})", path) from None
+            if str(a["format"]) != FORMAT:
+                raise ValueError("not a facetex PCA file")
+            return cls.from_arrays(a)
+        except (KeyError, ValueError) as exc:
+            raise FacetexError(f"malformed PCA model file ({exc})", path) from None
 
 
 def _batches(samples, batch: int):

@@ -136,7 +136,7 @@ def test_ten_mistakes_are_reported_before_anything_runs(tmp_path, capsys):
     shutil.copy(DEMO / "young.png", tmp_path / "faces" / "a.png")
     shutil.copy(DEMO / "young.tem", tmp_path / "faces" / "a.tem")
     shutil.copy(DEMO / "old.png", tmp_path / "faces" / "notem.png")
-    (tmp_path / "job.toml").write_text(f"""
+    (tmp_path / "job.toml").write_text("""
 [job]
 output = "out"
 [[step]]

@@ -123,3 +123,11 @@ def test_projecting_the_training_faces_gives_their_stored_scores(twelve, tmp_pat
     write_tem(tmp_path / "odd.tem", Template(np.random.default_rng(0).uniform(10, 50, (7, 2))))
     code, _, err = run(capsys, "model", "project", out, tmp_path / "odd.png", "-o", tmp_path / "odd.csv")
     assert code == 1 and "7 points" in err and not (tmp_path / "odd.csv").exists()
+
+
+def test_a_truncated_face_model_is_one_clear_line(twelve, tmp_path, capsys):
+    out = tmp_path / "m.npz"
+    assert run(capsys, "model", "build", twelve, "-o", out, "--parts", "shape")[0] == 0
+    (tmp_path / "cut.npz").write_bytes(out.read_bytes()[:4000])
+    code, _, err = run(capsys, "model", "direction", tmp_path / "cut.npz", "--covariate", "x")
+    assert code == 1 and "cut.npz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1

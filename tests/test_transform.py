@@ -115,8 +115,6 @@ def test_the_head_region_leaves_the_background_exactly_alone():
 @pytest.mark.data
 def test_transforms_leave_the_background_of_every_london_face_alone(london, prototypes):
     """Outside the hull of all template points grown by 0.3 IPD: mean change <= 1 grey level."""
-    import cv2
-
     from facetex.face import read_face
     from facetex.imageio import to_uint8
 
