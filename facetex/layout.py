@@ -221,6 +221,16 @@ def load_layout(name_or_path: str | os.PathLike) -> Layout:
     return _read(p)
 
 
+def face_scale(points: np.ndarray, layout: Layout | None) -> float:
+    """A face's length unit, pixels: the inter-pupil distance, or without pupils 0.4 x the points'
+    bounding-box diagonal (about the same on a full template)."""
+    pts = np.asarray(points, dtype=np.float64)
+    if layout is not None and layout.pupils is not None:
+        i, j = layout.pupils
+        return float(np.hypot(*(pts[j] - pts[i])))
+    return 0.4 * float(np.hypot(*np.ptp(pts, axis=0))) if len(pts) > 1 else 0.0
+
+
 def layout_for(n_points: int) -> Layout | None:
     """The shipped layout with ``n_points`` points, if there is one."""
     for name in SHIPPED:

@@ -45,7 +45,7 @@ import cv2
 import numpy as np
 
 from . import wavelet
-from .layout import Layout
+from .layout import Layout, face_scale
 from .parallel import imap
 from .template import Template
 
@@ -109,18 +109,10 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
 
 
 def feather_width(points: np.ndarray, layout: Layout | None, shape: tuple[int, int]) -> float:
-    """Default feather of the face mask, pixels: a tenth of the inter-pupil distance.
-
-    Without pupils in the layout, 4 % of the points' bounding-box diagonal
-    (about a tenth of an inter-pupil distance on a full template).
-    """
-    pts = np.asarray(points, dtype=np.float64)
-    if layout is not None and layout.pupils is not None:
-        i, j = layout.pupils
-        return 0.1 * float(np.hypot(*(pts[j] - pts[i])))
-    if len(pts) > 1:
-        return 0.04 * float(np.hypot(*(pts.max(axis=0) - pts.min(axis=0))))
-    return 0.02 * max(shape)
+    """Default feather of the face mask, pixels: a tenth of :func:`~facetex.layout.face_scale`
+    (the inter-pupil distance), or 2 % of the image for a single point."""
+    unit = face_scale(points, layout)
+    return 0.1 * unit if unit > 0 else 0.02 * max(shape)
 
 
 def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:

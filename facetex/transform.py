@@ -25,6 +25,7 @@ import numpy as np
 from . import alignment as align
 from .errors import FacetexError
 from .face import Face, check_compatible
+from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
 from .texture import blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
@@ -118,7 +119,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     x0, y0, (fh, fw) = 0, 0, size
     alpha = None
     if region == "head":
-        unit = head_unit(xs, subject.layout)
+        unit = face_scale(xs, subject.layout)  # the head region's length unit
         alpha, (x0, y0, fw, fh) = head_alpha(np.vstack([xs, new]), size, HEAD_GROW * unit, HEAD_FEATHER * unit,
                                              margin=HEAD_MARGIN)
     offset = np.array([x0, y0], dtype=np.float64)
@@ -179,14 +180,6 @@ def _face_box(template, layout, size: tuple[int, int], step: int) -> tuple[int, 
     x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
     x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
     return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
-
-
-def head_unit(points: np.ndarray, layout) -> float:
-    """The length unit of the head region, pixels: the inter-pupil distance (or 0.4 x the hull's diagonal)."""
-    if layout is not None and layout.pupils is not None:
-        i, j = layout.pupils
-        return float(np.hypot(*(points[j] - points[i])))
-    return 0.4 * float(np.hypot(*np.ptp(points, axis=0)))
 
 
 def head_alpha(points: np.ndarray, size: tuple[int, int], grow: float, feather: float,

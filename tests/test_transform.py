@@ -101,10 +101,11 @@ def test_the_head_region_leaves_the_background_exactly_alone():
     p2 = _face(smooth_image(h, w, 2), pts * 1.04 - 2 + rng.normal(0, 1.5, pts.shape))
     out = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0)
     whole = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0, region="all")
-    from facetex.transform import HEAD_FEATHER, HEAD_GROW, head_unit
+    from facetex.layout import face_scale
+    from facetex.transform import HEAD_FEATHER, HEAD_GROW
 
     far = ~_inside_hull(np.vstack([pts, out.points]), (h, w),
-                        (HEAD_GROW + HEAD_FEATHER) * head_unit(pts, None) + 1)
+                        (HEAD_GROW + HEAD_FEATHER) * face_scale(pts, None) + 1)
     assert far.mean() > 0.2
     assert np.array_equal(out.image[far], subject.image[far])
     assert np.abs(whole.image - subject.image)[far].mean() > 0.02  # the paper's form does change it
