@@ -31,6 +31,12 @@ from .template import tem_path_for
 IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 
 
+def folder_images(folder: Path, with_template: bool = False) -> list[Path]:
+    """The images in ``folder`` (sorted, hidden files left out; with a ``.tem`` beside them, if asked)."""
+    return sorted(q for q in Path(folder).iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
+                  and not q.name.startswith(".") and (not with_template or tem_path_for(q).exists()))
+
+
 def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = False,
                   warn: Callable[[str], None] | None = None) -> list[Path]:
     """Paths as given, each folder replaced by its images (sorted; with a ``.tem`` beside, if asked).
@@ -40,8 +46,7 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
     out, seen = [], set()
     for p in map(Path, paths):
         if p.is_dir():
-            found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
-                           and not q.name.startswith(".") and (not with_template or tem_path_for(q).exists()))
+            found = folder_images(p, with_template)
             if not found:
                 raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images", p)
         else:

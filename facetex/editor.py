@@ -70,14 +70,13 @@ def _inside(path: Path, root: Path) -> bool:
 
 def collect_faces(inputs, warn=None) -> list[EditFace]:
     """The delineated images named by ``inputs`` (files or folders), each inside the folder it came from."""
-    from .batch import IMAGE_SUFFIXES
+    from .batch import folder_images
 
     warn = warn or (lambda m: None)
     faces, seen = [], set()
     for given in map(Path, inputs):
         if given.is_dir():
-            root, candidates = given, sorted(p for p in given.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES
-                                             and not p.name.startswith("."))
+            root, candidates = given, folder_images(given)
         elif given.exists():
             root, candidates = given.parent, [given]
         else:
