@@ -41,12 +41,13 @@ from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import glob
 import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from .batch import IMAGE_SUFFIXES
+from .batch import IMAGE_SUFFIXES, folder_images
 from .errors import FacetexError
 from .template import tem_path_for
 
@@ -268,9 +269,7 @@ def _literal(value: str, base: Path, where: str, problems, face: bool) -> list[P
             problems.add(where, f"{value!r} matches no image")
         return found
     if p.is_dir():
-        found = sorted(q for q in p.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES and not q.name.startswith("."))
-        if face:
-            found = [q for q in found if tem_path_for(q).exists()]
+        found = folder_images(p, face)
         if not found:
             problems.add(where, f"folder {value!r} holds no {'delineated ' if face else ''}images")
         return found
@@ -281,12 +280,20 @@ def _literal(value: str, base: Path, where: str, problems, face: bool) -> list[P
     return [p]
 
 
+@functools.lru_cache(maxsize=None)
 def _parser_for(verb: str) -> argparse.ArgumentParser:
+    """The verb's own command-line parser (built once: a job checks every item with it)."""
     from .cli import build_parser
 
     parser = build_parser()
     sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    return sub.choices[verb]
+    verb_parser = sub.choices[verb]
+
+    def error(message):  # argparse would print the usage and exit; a job collects the complaint
+        raise _ArgError(message)
+
+    verb_parser.error = error
+    return verb_parser
 
 
 class _ArgError(Exception):
@@ -295,13 +302,7 @@ class _ArgError(Exception):
 
 def _check_argv(verb: str, argv: list[str]) -> argparse.Namespace:
     """The verb's own parser on an item's command line; its complaint as :class:`_ArgError`."""
-    p = _parser_for(verb)
-
-    def error(message):
-        raise _ArgError(message)
-
-    p.error = error  # argparse would print the usage and exit
-    return p.parse_args(argv[1:])
+    return _parser_for(verb).parse_args(argv[1:])
 
 
 def _option_flags(verb: str) -> dict[str, tuple[str, argparse.Action]]:
@@ -456,15 +457,9 @@ def _item(verb, step, label, faces, out: Path, options, base, planned, where, pr
     opt_argv = _option_argv(verb, options, base, planned, where, problems, inputs)
     outputs = _outputs_of(verb, faces, out, options)
     dest = out.parent if verb == "delineate" else out
+    argv = [verb, *map(str, faces), "-o", str(dest)] + opt_argv
     if verb == "delineate":
-        argv = [verb, *map(str, faces), "-o", str(dest), "--copy-image", "--overwrite"]
-    elif verb == "transform":
-        argv = [verb, str(faces[0]), "-o", str(out)]
-    elif verb in ("continuum", "loop"):
-        argv = [verb, *map(str, faces), "-o", str(out)]
-    else:
-        argv = [verb, *map(str, faces), "-o", str(out)]
-    argv += opt_argv
+        argv += ["--copy-image", "--overwrite"]
     if verb in ("continuum", "loop") and options.get("gif"):
         gif = out / Path(str(options["gif"])).name
         argv += ["--gif", str(gif)]
