@@ -75,8 +75,7 @@ def outlines_alpha(points: np.ndarray, outlines: Sequence[Sequence[int]], shape:
     if expand == 0 and feather <= 0:
         return inside.astype(np.float32)
     # Signed distance to the outline (positive inside), half a pixel from each side's pixel centres.
-    d_in = cv2.distanceTransform(inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-    d_out = cv2.distanceTransform(1 - inside, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    d_in, d_out = distance_to_zero(inside), distance_to_zero(1 - inside)
     sd = np.where(inside > 0, d_in - 0.5, 0.5 - d_out) + np.float32(expand)
     if feather <= 0:
         return (sd > 0).astype(np.float32)
@@ -123,3 +122,17 @@ def mask(face: Face, regions: Sequence[str] = ("face", "neck", "ears"), *, fill=
     a = alpha[:, :, None]
     out = a * img + (1.0 - a) * np.asarray(rgb, np.float32)
     return face.evolve(image=out.astype(np.float32))
+
+
+def distance_to_zero(binary: np.ndarray) -> np.ndarray:
+    """Exact Euclidean distance (px) from each pixel of a uint8 ``(h, w)`` image to its nearest 0 pixel.
+
+    OpenCV's exact transform differs in the last float32 bit with its thread
+    count; the squared distance is an integer, so rounding it makes the result
+    the same on any machine and thread count (exact up to 1024 px; beyond, as
+    OpenCV gives it).
+    """
+    d = cv2.distanceTransform(binary, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    near = d < 1024
+    d[near] = np.sqrt(np.rint(np.square(d[near], dtype=np.float64))).astype(np.float32)
+    return d

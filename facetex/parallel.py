@@ -9,16 +9,39 @@ many faces there are.
 from __future__ import annotations
 
 import os
+import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
+from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 
+_local = threading.local()
+
+
+@contextmanager
+def serial():
+    """Within this block (in this thread), :func:`imap` with no ``workers`` runs in the calling thread.
+
+    For work that is itself one of many items run side by side (a job's items on
+    all cores): nested pools there only add thread switches (15 % of a textured
+    transform's CPU time, measured).
+    """
+    before = getattr(_local, "serial", False)
+    _local.serial = True
+    try:
+        yield
+    finally:
+        _local.serial = before
+
+
 def default_workers() -> int:
-    """Worker threads to use: the CPUs this process may run on."""
+    """Worker threads to use: the CPUs this process may run on (1 inside :func:`serial`)."""
+    if getattr(_local, "serial", False):
+        return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux

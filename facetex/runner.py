@@ -20,14 +20,14 @@
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import html
 import json
 import os
-import struct
 import sys
+import threading
 import time
-import zlib
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -84,17 +84,36 @@ def _rel(p: Path, root: Path) -> str:
         return str(p)
 
 
-def run_item(argv: list[str]) -> tuple[str, str | None, float]:
+@functools.lru_cache(maxsize=1)
+def _parser():
+    """The command-line parser, built once per process (building it costs 25 ms of Python per item)."""
+    from .cli import build_parser
+
+    return build_parser()
+
+
+_parser_lock = threading.Lock()
+
+
+def run_item(argv: list[str], alone: bool = True, info: dict | None = None) -> tuple[str, str | None, float]:
     """Run one item's command line in this process: ``(status, error, seconds)``.
 
+    ``alone=False``: other items run beside this one, filling the cores, so the
+    item's own work stays in its thread (see :func:`facetex.parallel.serial`).
+    ``info``: the provenance every PNG output carries (a text chunk, written with the image).
     A module-level function of plain values, so a Dask worker can run it too.
     """
-    from .cli import build_parser
+    from contextlib import nullcontext
+
+    from .imageio import provenance
+    from .parallel import serial
 
     t0 = time.perf_counter()
     try:
-        args = build_parser().parse_args(argv)
-        args.func(args)
+        with _parser_lock:
+            args = _parser().parse_args(argv)
+        with (nullcontext() if alone else serial()), (nullcontext() if info is None else provenance(info)):
+            args.func(args)
         return "done", None, time.perf_counter() - t0
     except FacetexError as exc:
         return "failed", str(exc), time.perf_counter() - t0
@@ -104,32 +123,12 @@ def run_item(argv: list[str]) -> tuple[str, str | None, float]:
         return "failed", f"{exc.filename or ''}: {exc.strerror or exc}", time.perf_counter() - t0
 
 
-def add_provenance(png: Path, info: dict) -> None:
-    """Put ``info`` (JSON) into a PNG as a ``facetex`` text chunk, right after its header (atomically)."""
-    from .imageio import atomic_write_files
-
-    data = png.read_bytes()
-    if data[:8] != b"\x89PNG\r\n\x1a\n":
-        return
-    body = b"facetex\x00" + json.dumps(info, sort_keys=True, separators=(",", ":")).encode("latin-1", "replace")
-    chunk = struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body))
-    end_of_header = 8 + 25  # signature + IHDR chunk
-    atomic_write_files({png: data[:end_of_header] + chunk + data[end_of_header:]})
-
-
 def read_provenance(png: str | os.PathLike) -> dict | None:
     """The ``facetex`` text chunk of a PNG written by a job, or None."""
-    data = Path(png).read_bytes()
-    pos = 8
-    while pos + 8 <= len(data):
-        n = int.from_bytes(data[pos:pos + 4], "big")
-        kind = data[pos + 4:pos + 8]
-        if kind == b"tEXt" and data[pos + 8:pos + 16] == b"facetex\x00":
-            return json.loads(data[pos + 16:pos + 8 + n].decode("latin-1"))
-        if kind == b"IEND":
-            return None
-        pos += 12 + n
-    return None
+    from .imageio import PROVENANCE_KEY, read_png_text
+
+    text = read_png_text(Path(png).read_bytes(), PROVENANCE_KEY)
+    return None if text is None else json.loads(text)
 
 
 @dataclass
@@ -185,10 +184,7 @@ class Manifest:
 def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
              warn=None) -> Summary:
     """Run every item of ``plan`` not already done; return what happened."""
-    from . import __version__
     from .batch import make_folder
-    from .parallel import default_workers
-    from .progress import track
 
     warn = warn or (lambda line: print(f"facetex: {line}", file=sys.stderr))
     root = make_folder(plan.root)
@@ -196,6 +192,31 @@ def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = Non
     summary = Summary()
     t0 = time.perf_counter()
     client = _dask_client(scheduler) if scheduler else None
+    try:
+        _run_steps(plan, jobs, client, progress, warn, manifest, summary, root)
+    finally:
+        if client is not None:
+            client.close()
+    summary.seconds = time.perf_counter() - t0
+    write_report(plan, summary, root)
+    return summary
+
+
+def _provenance(item: Item, inputs: list[dict]) -> dict:
+    """What each PNG of ``item`` records of how it was made."""
+    from . import __version__
+
+    return {"facetex": __version__, "verb": item.verb, "step": item.step, "options": item.options, "inputs": inputs}
+
+
+def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root) -> None:
+    import cv2
+
+    from .batch import make_folder
+    from .parallel import default_workers
+    from .progress import track
+
+    opencv_threads = cv2.getNumThreads()
     failed_steps: set[str] = set()
     for step in plan.steps:
         todo = []
@@ -216,22 +237,24 @@ def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = Non
                 make_folder(o.parent)
             todo.append((item, inputs, key))
         if client is not None:
-            futures = {client.submit(run_item, it.argv, pure=False): (it, inp, key) for it, inp, key in todo}
+            futures = {client.submit(run_item, it.argv, False, _provenance(it, inp), pure=False): (it, inp, key)
+                       for it, inp, key in todo}
             from distributed import as_completed as dask_completed
 
             results = ((futures[f], f.result()) for f in dask_completed(list(futures)))
         else:
-            pool = ThreadPoolExecutor(max_workers=jobs or default_workers())
-            futs = {pool.submit(run_item, it.argv): (it, inp, key) for it, inp, key in todo}
+            workers = min(jobs or default_workers(), max(1, len(todo)))
+            pool = ThreadPoolExecutor(max_workers=workers)
+            if workers > 1:
+                cv2.setNumThreads(1)  # the items fill the cores; OpenCV's own pool would only contend with them
+            futs = {pool.submit(run_item, it.argv, workers == 1, _provenance(it, inp)): (it, inp, key)
+                    for it, inp, key in todo}
             results = ((futs[f], f.result()) for f in as_completed(futs))
         for (item, inputs, key), (status, error, seconds) in track(results, len(todo), step.name, progress):
             outputs = []
             if status == "done":
                 try:
                     for o in item.outputs:
-                        if o.suffix.lower() == ".png":
-                            add_provenance(o, {"facetex": __version__, "verb": item.verb, "step": item.step,
-                                               "options": item.options, "inputs": inputs})
                         outputs.append({"file": _rel(o, root), "sha256": file_hash(o)})
                 except (OSError, FacetexError) as exc:
                     status, error = "failed", f"an output is missing or unreadable ({exc})"
@@ -249,11 +272,7 @@ def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = Non
                 warn(f"error: step {step.name!r} item {item.label}: {error}")
         if client is None:
             pool.shutdown()
-    if client is not None:
-        client.close()
-    summary.seconds = time.perf_counter() - t0
-    write_report(plan, summary, root)
-    return summary
+            cv2.setNumThreads(opencv_threads)
 
 
 def _dask_client(address: str):

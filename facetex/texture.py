@@ -79,7 +79,8 @@ def _with_signal(image: np.ndarray, before: np.ndarray, after: np.ndarray, chann
     """Put a processed texture signal back into the RGB image."""
     if channels == "rgb":
         return after
-    return image + (after - before)[:, :, None]
+    change = np.subtract(after, before, out=after if after is not before else None)
+    return image + change[:, :, None]
 
 
 def smoothed_magnitudes(signal: np.ndarray, levels: int | None = None) -> Sigmas:

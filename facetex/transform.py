@@ -144,7 +144,11 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     c_s, *rest = imap(into_new_shape, jobs)
     c_p2 = rest.pop(0) if need_p2 else None
     c_p1 = rest.pop(0) if need_p1 else None
-    out = c_s + np.float32(colour) * (c_p2 - c_p1) if colour != 0 else c_s
+    out = c_s
+    if colour != 0:  # c_s + b (c_p2 - c_p1), in place on one new array
+        out = np.subtract(c_p2, c_p1)
+        out *= np.float32(colour)
+        out += c_s
     template = subject.template.with_points(new)
     if texture != 0:
         # As many levels as the whole image has, so the texture does not depend on the box; with the face
@@ -164,7 +168,10 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         own = subject.pixels()[:, :, :3]
         whole = own.copy()
         box = own[y0:y0 + fh, x0:x0 + fw]
-        whole[y0:y0 + fh, x0:x0 + fw] = box + alpha[:, :, None] * (out - box)  # the subject where alpha is 0
+        blend = np.subtract(out, box)  # box + alpha (out - box): the subject where alpha is 0
+        blend *= alpha[:, :, None]
+        blend += box
+        whole[y0:y0 + fh, x0:x0 + fw] = blend
         out = whole
     return subject.evolve(template, out)
 
