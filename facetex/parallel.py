@@ -38,6 +38,23 @@ def serial():
         _local.serial = before
 
 
+@contextmanager
+def cluster(client):
+    """Within this block (in this thread), reductions that can (averages) run as a map-reduce on the
+    Dask ``client``'s cluster: see :func:`facetex.prototype.summed_members`."""
+    before = getattr(_local, "client", None)
+    _local.client = client
+    try:
+        yield
+    finally:
+        _local.client = before
+
+
+def current_cluster():
+    """The Dask client set by :func:`cluster` in this thread, or None."""
+    return getattr(_local, "client", None)
+
+
 def default_workers() -> int:
     """Worker threads to use: the CPUs this process may run on (1 inside :func:`serial`)."""
     if getattr(_local, "serial", False):

@@ -15,7 +15,9 @@ Streaming: members are read, warped and added to running sums one at a time
 
 from __future__ import annotations
 
+import functools
 from collections import Counter
+from dataclasses import dataclass, field
 from typing import Sequence
 
 import numpy as np
@@ -102,38 +104,18 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     pair = faces[0].require_layout("two-point alignment").require_pupils() if align == "two-point" else None
     mean = _align.mean_shape(shapes, align, pair)
     lines = faces[0].template.lines
-    mesh = Mesh(densify(mean, lines, k), size)
-
-    levels = default_levels(size)
-
-    def warp_member(face: Face):
-        try:
-            face = resized(face, size)
-            warped = mesh.warp(face.pixels()[:, :, :3], densify(face.points, lines, k))
-        except FacetexError as exc:
-            if not skip_bad:
-                raise
-            return face, exc
-        sigmas = smoothed_magnitudes(texture_signal(warped, topt.channels), levels) if texture else None
-        return warped, sigmas
-
-    total = np.zeros(size + (3,), dtype=np.float32)
-    member_sigma = SigmaSum()
-    bad = []
-    for warped, sigmas in track(imap(warp_member, faces, workers), len(faces), "average", progress):
-        if isinstance(sigmas, FacetexError):
-            bad.append(warped)
-            (warn or (lambda m: None))(f"skipped: {sigmas}")
-            continue
-        total += warped
-        if texture:
-            member_sigma.add(sigmas)
-    if bad:
-        rest = [f for f in faces if all(f is not b for b in bad)]
+    frame = MemberFrame(mean, size, lines, k, texture, topt.channels, skip_bad)
+    sums = summed_members(faces, frame, workers, progress)
+    for _, problem in sums.bad:
+        (warn or (lambda m: None))(f"skipped: {problem}")
+    if sums.bad:
+        bad = {i for i, _ in sums.bad}
+        rest = [f for i, f in enumerate(faces) if i not in bad]
         if not rest:
             raise FacetexError("no usable faces left to average")
         return average(rest, align=align, resize=resize, texture=texture, texture_options=topt,
                        warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn)
+    total, member_sigma = sums.colour, sums.sigma
     total *= np.float32(1.0 / len(faces))
     template = faces[0].template.with_points(mean)
     layout = faces[0].layout
@@ -141,3 +123,155 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         mask = face_mask(template, size, layout) if topt.mask == "face" else None
         total = match_texture(total, member_sigma.mean(), mask=mask, channels=topt.channels, passes=topt.passes)
     return Face(template, total, layout=layout)
+
+
+# --------------------------------------------------------------------------- the members' sums
+#
+# An average is a sum, so it is computed as a map-reduce: the members are cut
+# into chunks of CHUNK (in input order), each chunk is summed member by member,
+# and the chunks' sums are combined pairwise in a balanced tree whose shape
+# depends only on the number of chunks (:func:`tree_sum`). The same grouping
+# is used on one machine (streaming, a few members in flight) and on a Dask
+# cluster (chunks on the workers), so the prototype is bit-identical however
+# it is computed, and memory stays flat (log2(chunks) partial sums at most).
+
+#: Members per partial sum.
+CHUNK = 32
+
+
+@dataclass
+class MemberFrame:
+    """What every chunk needs to warp and analyse its members: plain values, sent to a worker as they are."""
+
+    shape: np.ndarray  # (n, 2) the prototype shape, (x, y) pixels
+    size: tuple[int, int]  # (h, w)
+    lines: list
+    densify: int
+    texture: bool
+    channels: str
+    skip_bad: bool
+
+    @functools.cached_property
+    def mesh(self) -> Mesh:
+        return Mesh(densify(self.shape, self.lines, self.densify), self.size)
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("mesh", None)  # rebuilt where it is used
+        return state
+
+    def warp(self, face: Face):
+        """``(warped image, smoothed magnitudes or None)`` of one member, or ``(None, its FacetexError)``."""
+        try:
+            face = resized(face, self.size)
+            warped = self.mesh.warp(face.pixels()[:, :, :3], densify(face.points, self.lines, self.densify))
+        except FacetexError as exc:
+            if not self.skip_bad:
+                raise
+            return None, exc
+        sigmas = (smoothed_magnitudes(texture_signal(warped, self.channels), default_levels(self.size))
+                  if self.texture else None)
+        return warped, sigmas
+
+
+@dataclass
+class MemberSum:
+    """The sum of some members' warped images (and smoothed magnitudes), and the members that failed."""
+
+    colour: np.ndarray | None = None
+    sigma: SigmaSum | None = None
+    count: int = 0
+    bad: list = field(default_factory=list)  # (index among all members, message)
+
+    def add(self, warped: np.ndarray, sigmas) -> None:
+        self.colour = warped.copy() if self.colour is None else _iadd(self.colour, warped)
+        if sigmas is not None:
+            self.sigma = self.sigma or SigmaSum()
+            self.sigma.add(sigmas)
+        self.count += 1
+
+    def combine(self, other: "MemberSum") -> "MemberSum":
+        """``self + other`` (in place on self; ``other`` is the later chunk)."""
+        if other.colour is not None:
+            self.colour = other.colour if self.colour is None else _iadd(self.colour, other.colour)
+        if other.sigma is not None:
+            if self.sigma is None:
+                self.sigma = other.sigma
+            else:
+                self.sigma.merge(other.sigma)
+        self.count += other.count
+        self.bad += other.bad
+        return self
+
+
+def _iadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    a += b
+    return a
+
+
+def sum_chunk(start: int, faces: Sequence[Face], frame: MemberFrame) -> MemberSum:
+    """The :class:`MemberSum` of members ``start, start + 1, ...`` in order (the map step; runs on a worker)."""
+    out = MemberSum()
+    for i, face in enumerate(faces, start):
+        warped, sigmas = frame.warp(face)
+        if warped is None:
+            out.bad.append((i, str(sigmas)))
+        else:
+            out.add(warped, sigmas)
+    return out
+
+
+def combine_sums(a: MemberSum, b: MemberSum) -> MemberSum:
+    """The reduce step: ``a + b`` (runs on a worker)."""
+    return a.combine(b)
+
+
+def tree_sum(parts, add):
+    """Combine ``parts`` (in order) pairwise in a balanced tree: ``add(left, right)`` for each node.
+
+    The tree's shape depends only on ``len(parts)``, so any ``add`` with the
+    same arithmetic (in place here, a task on a cluster) gives identical bits.
+    Consumes ``parts`` lazily, holding at most log2(n) + 1 partial results.
+    """
+    stack: list = []  # (height, value), heights strictly decreasing
+    for part in parts:
+        node = (0, part)
+        while stack and stack[-1][0] == node[0]:
+            h, left = stack.pop()
+            node = (h + 1, add(left, node[1]))
+        stack.append(node)
+    if not stack:
+        return None
+    _, value = stack.pop()
+    while stack:
+        _, left = stack.pop()
+        value = add(left, value)
+    return value
+
+
+def summed_members(faces: Sequence[Face], frame: MemberFrame, workers: int | None = None,
+                   progress: bool = False) -> MemberSum:
+    """The members' sum, by chunks (see above): on the Dask cluster of :func:`facetex.parallel.cluster`
+    if one is set, else streamed on this machine's cores (``workers`` threads)."""
+    from .parallel import current_cluster
+
+    faces = list(faces)
+    starts = range(0, len(faces), CHUNK)
+    client = current_cluster()
+    if client is not None:
+        futures = [client.submit(sum_chunk, i, faces[i:i + CHUNK], frame, pure=False) for i in starts]
+        return tree_sum(futures, lambda a, b: client.submit(combine_sums, a, b, pure=False)).result()
+
+    def local_chunks():
+        results = track(imap(frame.warp, faces, workers), len(faces), "average", progress)
+        for start in starts:
+            part = MemberSum()
+            for i in range(start, min(start + CHUNK, len(faces))):
+                warped, sigmas = next(results)
+                if warped is None:
+                    part.bad.append((i, str(sigmas)))
+                else:
+                    part.add(warped, sigmas)
+            yield part
+
+    return tree_sum(local_chunks(), combine_sums)

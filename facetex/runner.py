@@ -23,6 +23,7 @@ from __future__ import annotations
 import functools
 import hashlib
 import html
+import itertools
 import json
 import os
 import sys
@@ -84,6 +85,11 @@ def _rel(p: Path, root: Path) -> str:
         return str(p)
 
 
+#: Verbs whose item is a sum over many faces: on a cluster, the item runs in
+#: the job's own process and its members are summed on the workers.
+REDUCTIONS = {"average"}
+
+
 @functools.lru_cache(maxsize=1)
 def _parser():
     """The command-line parser, built once per process (building it costs 25 ms of Python per item)."""
@@ -95,24 +101,27 @@ def _parser():
 _parser_lock = threading.Lock()
 
 
-def run_item(argv: list[str], alone: bool = True, info: dict | None = None) -> tuple[str, str | None, float]:
+def run_item(argv: list[str], alone: bool = True, info: dict | None = None,
+             client=None) -> tuple[str, str | None, float]:
     """Run one item's command line in this process: ``(status, error, seconds)``.
 
     ``alone=False``: other items run beside this one, filling the cores, so the
     item's own work stays in its thread (see :func:`facetex.parallel.serial`).
     ``info``: the provenance every PNG output carries (a text chunk, written with the image).
+    ``client``: a Dask client the item's reductions are spread over (see :data:`REDUCTIONS`).
     A module-level function of plain values, so a Dask worker can run it too.
     """
     from contextlib import nullcontext
 
     from .imageio import provenance
-    from .parallel import serial
+    from .parallel import cluster, serial
 
     t0 = time.perf_counter()
     try:
         with _parser_lock:
             args = _parser().parse_args(argv)
-        with (nullcontext() if alone else serial()), (nullcontext() if info is None else provenance(info)):
+        with (nullcontext() if alone else serial()), (nullcontext() if info is None else provenance(info)), \
+                (nullcontext() if client is None else cluster(client)):
             args.func(args)
         return "done", None, time.perf_counter() - t0
     except FacetexError as exc:
@@ -237,11 +246,16 @@ def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root) -> N
                 make_folder(o.parent)
             todo.append((item, inputs, key))
         if client is not None:
-            futures = {client.submit(run_item, it.argv, False, _provenance(it, inp), pure=False): (it, inp, key)
-                       for it, inp, key in todo}
             from distributed import as_completed as dask_completed
 
-            results = ((futures[f], f.result()) for f in dask_completed(list(futures)))
+            # A reduction runs here and spreads its members over the cluster (map-reduce);
+            # any other item is one task on a worker.
+            futures = {client.submit(run_item, it.argv, False, _provenance(it, inp), pure=False): (it, inp, key)
+                       for it, inp, key in todo if it.verb not in REDUCTIONS}
+            reductions = [(it, inp, key) for it, inp, key in todo if it.verb in REDUCTIONS]
+            results = itertools.chain(
+                ((job, run_item(job[0].argv, True, _provenance(job[0], job[1]), client)) for job in reductions),
+                ((futures[f], f.result()) for f in dask_completed(list(futures))))
         else:
             workers = min(jobs or default_workers(), max(1, len(todo)))
             pool = ThreadPoolExecutor(max_workers=workers)

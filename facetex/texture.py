@@ -283,6 +283,17 @@ class SigmaSum:
                     ty += w * sy
         self.count += weight
 
+    def merge(self, other: "SigmaSum") -> None:
+        """Add another running sum into this one (in place)."""
+        if other.total is not None:
+            if self.total is None:
+                self.total = other.total
+            else:
+                for (tx, ty), (ox, oy) in zip(self.total, other.total):
+                    tx += ox
+                    ty += oy
+        self.count += other.count
+
     def mean(self) -> Sigmas:
         k = np.float32(1.0 / max(self.count, 1e-12))
         return [(tx * k, ty * k) for tx, ty in self.total]

@@ -290,8 +290,13 @@ def test_the_shipped_webmorph_samples_convert(tmp_path, capsys):
     assert {"align", "resize", "rotate", "pad", "mask", "symmetrise", "mirror"} <= verbs
 
 
-def test_a_dask_cluster_gives_byte_identical_outputs(tmp_path, capsys):
+def test_a_dask_cluster_gives_byte_identical_outputs(tmp_path, capsys, london, monkeypatch):
     distributed = pytest.importorskip("distributed", reason="Dask is an optional extra")
+    import facetex.prototype as prototype
+
+    # Chunks of 2 members: the 5-face average is 3 partial sums on the workers, combined in a tree.
+    monkeypatch.setattr(prototype, "CHUNK", 2)
+    members = [str(p) for p in sorted(london.glob("*_03.jpg"))[:5]]
     job = tmp_path / "job.toml"
     job.write_text(f"""
 [job]
@@ -306,14 +311,28 @@ to = "{DEMO}/old.png"
 name = "sym"
 verb = "symmetrise"
 inputs = ["@older"]
-""")
+[[step]]
+name = "avg"
+verb = "average"
+inputs = {members!r}
+output = "avg.png"
+texture = true
+""".replace("'", '"'))
     code, _, err = run(capsys, "run", job, "-o", tmp_path / "local")
     assert code == 0, err
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   host="127.0.0.1") as cluster:
         code, _, err = run(capsys, "run", job, "-o", tmp_path / "dask", "--scheduler", cluster.scheduler_address)
+        ran = set(cluster.scheduler.task_prefixes)
     assert code == 0, err
-    assert tree(tmp_path / "dask") == tree(tmp_path / "local") and len(tree(tmp_path / "local")) == 8
+    assert {"sum_chunk", "combine_sums", "run_item"} <= ran, ran  # the average was a map-reduce on the workers
+    assert tree(tmp_path / "dask") == tree(tmp_path / "local") and len(tree(tmp_path / "local")) == 10
+    # and the job's average is the API's, summed the same way
+    from facetex.imageio import read_image
+    from facetex.prototype import average
+
+    api = average([read_face(p) for p in members], texture=True)
+    assert np.array_equal(to_uint8(read_image(tmp_path / "dask" / "avg.png")), to_uint8(api.image))
 
 
 def test_a_single_face_step_may_name_its_output_file(tmp_path, capsys):

@@ -95,3 +95,35 @@ def test_young_prototype_shape_matches_independent_gpa_and_ignores_order(young_p
     assert np.abs(rev.image - proto.image).max() < 1e-4
     # and the mean has real structure: far from any single member
     assert np.abs(proto.image - faces[0].pixels()).mean() > 0.02
+
+
+def test_tree_sum_keeps_order_and_a_balanced_shape():
+    from facetex.prototype import tree_sum
+
+    assert tree_sum([], lambda a, b: a + b) is None
+    for n in range(1, 40):
+        parts = [chr(65 + i % 26) + str(i) for i in range(n)]
+        depth = {}
+
+        def join(a, b):
+            out = f"({a}+{b})"
+            depth[out] = max(depth.get(a, 0), depth.get(b, 0)) + 1
+            return out
+
+        result = tree_sum(iter(parts), join)
+        assert result.replace("(", "").replace(")", "").split("+") == parts  # every part once, in order
+        assert depth.get(result, 0) <= int(np.ceil(np.log2(n))) + 1
+
+
+def test_an_average_in_chunks_is_the_same_whatever_the_threads_and_close_to_one_sum(monkeypatch):
+    import facetex.prototype as prototype
+
+    rng = np.random.default_rng(3)
+    pts = grid_points(60, 70)
+    faces = [_face(smooth_image(60, 70, seed=s), pts + rng.normal(0, 1.0, pts.shape)) for s in range(7)]
+    one_sum = average(faces, texture=True).image
+    monkeypatch.setattr(prototype, "CHUNK", 2)  # 4 chunks, combined in a tree
+    a = average(faces, texture=True, workers=1).image
+    b = average(faces, texture=True, workers=3).image
+    assert np.array_equal(a, b)
+    assert np.abs(a - one_sum).max() < 1e-5  # only the order of float32 additions differs
