@@ -139,8 +139,30 @@ def cmd_transform(args) -> int:
     for name in ("shape", "colour", "texture"):
         check_amount(name, getattr(args, name))
     topt, wopt = from_arguments(TextureOptions, args), from_arguments(WarpOptions, args)
-    subject, src, dst = (read_face(p, layout=args.layout) for p in (args.subject, args.source, args.destination))
-    out_img, out_tem = _output_paths(args.output, [Path(args.subject), Path(args.source), Path(args.destination)])
+    if args.model:
+        if args.source or args.destination:
+            raise FacetexError("give either --from and --to (two prototypes) or --model with --along, not both")
+        if not args.along:
+            raise FacetexError("--model needs --along COVARIATE=AMOUNT (e.g. --along face_age=+15)")
+        covariate, sep, amount = args.along.partition("=")
+        try:
+            amount = float(amount)
+        except ValueError:
+            sep = ""
+        if not sep or not covariate:
+            raise FacetexError(f"--along wants COVARIATE=AMOUNT (e.g. face_age=+15), not {args.along!r}")
+        from .model import FaceModel
+
+        model = FaceModel.load(args.model)
+        subject = read_face(args.subject, layout=args.layout)
+        inputs = [Path(args.subject), Path(args.model)]
+        src, dst = model.direction_pair(covariate, check_amount("along", amount), args.along_mode)
+    else:
+        if not (args.source and args.destination):
+            raise FacetexError("transform needs --from SRC and --to DST (two prototypes), or --model and --along")
+        subject, src, dst = (read_face(p, layout=args.layout) for p in (args.subject, args.source, args.destination))
+        inputs = [Path(args.subject), Path(args.source), Path(args.destination)]
+    out_img, out_tem = _output_paths(args.output, inputs)
     t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
                        texture_options=topt, warp_options=wopt, region=args.region)
@@ -423,7 +445,7 @@ def cmd_model_project(args) -> int:
 def cmd_model_direction(args) -> int:
     import numpy as np
 
-    from .model import FaceModel, covariation, predict_cv
+    from .model import FaceModel, predict_cv
 
     model = FaceModel.load(args.model)
     if args.covariate not in model.covariates:
@@ -439,9 +461,54 @@ def cmd_model_direction(args) -> int:
         fig = f"AUC {res['auc']:.3f}" if "auc" in res else \
             f"r {res['r']:.2f}, MAE {res['mae']:.2f} (predicting the mean: {res['mae_mean']:.2f})"
         print(f"  {' + '.join(combo):26s} {fig}")
-    model.directions[args.covariate] = {p: covariation(model.scores[p], values) for p in parts}
+    model.fit_direction(args.covariate)
+    step = model.along(args.covariate, 1.0, "physical")
+    print(f"  the predictor sees {sum(step[p] @ model.predictors[args.covariate][p] for p in parts):.2f} "
+          f"of the average difference per unit {args.covariate} ('--along' scales to what it sees)")
     model.save(args.model)
     _report(args, f"stored the {args.covariate} direction of every part in {args.model}")
+    return 0
+
+
+def cmd_model_render(args) -> int:
+    from .face import write_face
+    from .model import FaceModel, parse_pcs
+
+    model = FaceModel.load(args.model)
+    out_img, out_tem = _output_paths(args.output, [Path(args.model)])
+    wanted = {p: parse_pcs(getattr(args, f"{p}_pc"), p) for p in ("shape", "colour", "texture")}
+    face = model.render(model.weights({p: v for p, v in wanted.items() if v}, clamp=not args.no_clamp))
+    write_face(out_img, face)
+    _report(args, f"rendered {out_img} (+ {out_tem.name}) from {args.model}")
+    return 0
+
+
+def cmd_model_modes(args) -> int:
+    from .imageio import write_image
+    from .model import FaceModel, modes_sheet
+
+    model = FaceModel.load(args.model)
+    out = Path(args.output)
+    _output_paths(args.output, [Path(args.model)])
+    write_image(out, modes_sheet(model, args.n, args.sd))
+    _report(args, f"wrote {out}: the first {args.n} modes of {', '.join(model.parts)} at -{args.sd:g}, 0, "
+                  f"+{args.sd:g} SD, and a scree plot")
+    return 0
+
+
+def cmd_model_sample(args) -> int:
+    from .batch import make_folder
+    from .face import write_face
+    from .model import FaceModel, sample_weights
+    from .progress import track
+
+    model = FaceModel.load(args.model)
+    if args.n < 1:
+        raise FacetexError(f"-n must be at least 1, not {args.n}")
+    folder = make_folder(args.output)
+    for k, w in enumerate(track(sample_weights(model, args.n, args.seed), args.n, "sample", True)):
+        write_face(folder / f"sample_{k + 1:04d}.png", model.render(w))
+    _report(args, f"wrote {args.n} sampled faces to {folder} (seed {args.seed})")
     return 0
 
 
@@ -516,8 +583,14 @@ def build_parser() -> argparse.ArgumentParser:
     p = add("transform", "transform a face by the difference between two prototypes")
     p.add_argument("subject", metavar="SUBJECT", help="face image with its .tem beside it")
     p.add_argument("-o", "--output", required=True, metavar="OUT.png", help="output image; OUT.tem is written beside it")
-    p.add_argument("--from", dest="source", required=True, metavar="SRC", help="source prototype image (.tem beside it)")
-    p.add_argument("--to", dest="destination", required=True, metavar="DST", help="destination prototype image (.tem beside it)")
+    p.add_argument("--from", dest="source", metavar="SRC", help="source prototype image (.tem beside it)")
+    p.add_argument("--to", dest="destination", metavar="DST", help="destination prototype image (.tem beside it)")
+    p.add_argument("--model", metavar="MODEL.npz", help="instead of two prototypes: a face model (facetex model build) "
+                                                       "with a stored direction (facetex model direction)")
+    p.add_argument("--along", metavar="COVARIATE=AMOUNT", help="with --model: the change, e.g. face_age=+15")
+    p.add_argument("--along-mode", choices=["perceived", "physical"], default="perceived",
+                   help="with --model: 'perceived' (default) moves until the model's predictor sees AMOUNT; "
+                        "'physical' by the average difference between faces AMOUNT apart")
     p.add_argument("--shape", type=float, default=1.0, metavar="A", help="shape amount (default 1)")
     p.add_argument("--colour", "--color", type=float, default=1.0, metavar="B", help="colour amount (default 1)")
     p.add_argument("--texture", type=float, default=1.0, metavar="C",
@@ -639,6 +712,42 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--covariate", required=True)
     m.add_argument("--repeats", type=int, default=20, help="repeats of the 5-fold CV (default 20)")
     m.set_defaults(func=cmd_model_direction)
+    m = msub.add_parser("render", help="the face at a point of model space",
+                        description="render a face from the model: mean shape-free image, colour change in Lab, "
+                                    "subbands rescaled to the texture model's magnitudes (eq. 8), warped into the "
+                                    "shape model's instance; values in SD, clamped to +-3",
+                        epilog="examples:\n  facetex model render london.npz -o mean.png\n"
+                               "  facetex model render london.npz --shape-pc 1=2 --texture-pc 1=-1.5 -o face.png",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("model", metavar="MODEL.npz")
+    m.add_argument("-o", "--output", required=True, metavar="OUT.png")
+    for part in ("shape", "colour", "texture"):
+        m.add_argument(f"--{part}-pc", action="append", metavar="K=SD",
+                       help=f"{part} component K (from 1) at SD standard deviations (repeatable)")
+    m.add_argument("--no-clamp", action="store_true", help="do not limit values to +-3 SD")
+    m.set_defaults(func=cmd_model_render)
+    m = msub.add_parser("modes", help="a sheet of each part's first modes at -2, 0, +2 SD and a scree plot",
+                        description="a contact sheet of the first modes of every part and a scree plot",
+                        epilog="examples:\n  facetex model modes london.npz -o modes.png --n 5",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("model", metavar="MODEL.npz")
+    m.add_argument("-o", "--output", required=True, metavar="SHEET.png")
+    m.add_argument("--n", type=int, default=5, help="modes per part (default 5)")
+    m.add_argument("--sd", type=float, default=2.0, help="how far along each mode (default 2 SD)")
+    m.set_defaults(func=cmd_model_modes)
+    m = msub.add_parser("sample", help="plausible new faces drawn from the model's distribution",
+                        description="render N faces whose scores are drawn from the model's normal distribution "
+                                    "(each component independent, clamped to +-3 SD)",
+                        epilog="examples:\n  facetex model sample london.npz -n 20 --seed 1 -o samples/",
+                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    _add_common(m)
+    m.add_argument("model", metavar="MODEL.npz")
+    m.add_argument("-n", type=int, required=True, help="how many faces")
+    m.add_argument("--seed", type=int, default=0, help="random seed (default 0): the same seed, the same faces")
+    m.add_argument("-o", "--output", required=True, metavar="DIR")
+    m.set_defaults(func=cmd_model_sample)
     p.set_defaults(func=lambda a, parser=p: (parser.print_help(), 2)[1])  # `facetex model` alone: its help
 
     p = add("demo", "run a prototype-and-transform demo on data shipped with facetex")

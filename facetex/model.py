@@ -51,6 +51,16 @@ def _cells(a: np.ndarray, n: int) -> np.ndarray:
     return cv2.resize(np.ascontiguousarray(a, np.float32), (n, n), interpolation=cv2.INTER_AREA)
 
 
+def _extend(grid: np.ndarray, inside: np.ndarray) -> np.ndarray:
+    """``grid`` with its cells outside ``inside`` filled from the nearby inside cells (normalised
+    Gaussian smoothing), so interpolating it shows no step at the edge of the face."""
+    import cv2
+
+    num = cv2.GaussianBlur(grid * inside, (0, 0), 1.5)
+    den = cv2.GaussianBlur(inside, (0, 0), 1.5)
+    return np.where(inside > 0, grid, num / np.maximum(den, 1e-3) * (den > 1e-3)).astype(np.float32)
+
+
 @dataclass
 class ModelFrame:
     """The common frame: the mean shape ``(n, 2)`` (x, y px) in a ``size`` (h, w) image."""
@@ -58,6 +68,7 @@ class ModelFrame:
     shape: np.ndarray
     size: tuple[int, int]
     layout: str | None = None
+    lines: list = field(default_factory=list)  # the members' template lines, for rendered faces
 
     @classmethod
     def from_faces(cls, faces: Sequence[Face]) -> "ModelFrame":
@@ -66,7 +77,18 @@ class ModelFrame:
         size = (round(size0[0] * k), round(size0[1] * k))
         shapes = np.stack([scale_points(f.points, f.size, size) for f in faces])
         lay = faces[0].layout
-        return cls(alignment.procrustes(shapes), size, lay.name if lay else None)
+        return cls(alignment.procrustes(shapes), size, lay.name if lay else None, list(faces[0].template.lines))
+
+    def layout_object(self):
+        """The shipped :class:`~facetex.layout.Layout` the model was built on, or None."""
+        from .layout import load_layout
+
+        if not self.layout:
+            return None
+        try:
+            return load_layout(self.layout)
+        except FacetexError:
+            return None
 
     def _prepare(self, layout):
         from .texture import face_mask
@@ -76,25 +98,73 @@ class ModelFrame:
             self._mesh = Mesh(self.shape, self.size)
             from .template import Template
 
+            self._face_alpha = face_mask(Template(self.shape), self.size, layout)
             inside = face_mask(Template(self.shape), self.size, layout, feather=0) > 0.5
             self._texture_cells = _cells(inside, TEXTURE_GRID) > CELL_INSIDE
             self._colour_cells = _cells(inside, COLOUR_GRID) > CELL_INSIDE
 
     def features(self, face: Face) -> dict[str, np.ndarray]:
         """The three parts of one face (see the module notes)."""
-        import cv2
+        return self.describe(face)[2]
 
+    def describe(self, face: Face) -> tuple[np.ndarray, list, dict[str, np.ndarray]]:
+        """One member: its shape-free image ``(h, w, 3)``, that image's smoothed magnitudes and its features."""
         from .texture import luminance, smoothed_magnitudes
 
         self._prepare(face.layout)
         small = downscale(face.loaded(), max(self.size))
-        img = self._mesh.warp(small.pixels()[:, :, :3], scale_points(face.points, face.size, self.size))
+        img = self._mesh.warp(small.pixels()[:, :, :3], scale_points(face.points, face.size, self.size), sharp=True)
         shape = alignment.fit_onto(scale_points(face.points, face.size, self.size), self.shape).ravel()
+        sigmas = smoothed_magnitudes(luminance(img), LEVELS)
+        return img, sigmas, {"shape": shape, "colour": self.colour_features(img),
+                             "texture": self.texture_features(sigmas)}
+
+    def colour_features(self, img: np.ndarray) -> np.ndarray:
+        """Lab / 100 of a shape-free image, averaged on the colour grid inside the face."""
+        import cv2
+
         lab = cv2.cvtColor(np.clip(img, 0, 1), cv2.COLOR_RGB2Lab)
-        colour = np.concatenate([_cells(lab[:, :, c], COLOUR_GRID)[self._colour_cells] / 100.0 for c in range(3)])
-        texture = np.concatenate([np.log(_cells(s, TEXTURE_GRID) + 1e-4)[self._texture_cells]
-                                  for pair in smoothed_magnitudes(luminance(img), LEVELS) for s in pair])
-        return {"shape": shape, "colour": colour, "texture": texture}
+        return np.concatenate([_cells(lab[:, :, c], COLOUR_GRID)[self._colour_cells] / 100.0 for c in range(3)])
+
+    def texture_features(self, sigmas: list) -> np.ndarray:
+        """log(sigma + 1e-4) of every subband, averaged on the texture grid inside the face."""
+        return np.concatenate([np.log(_cells(s, TEXTURE_GRID) + 1e-4)[self._texture_cells]
+                               for pair in sigmas for s in pair])
+
+    def colour_field(self, change: np.ndarray) -> np.ndarray:
+        """A change of colour features as a Lab field over the frame ``(h, w, 3)`` (L*, a*, b* units).
+
+        The grid cells outside the face hold no change; the field is
+        interpolated smoothly between cell centres.
+        """
+        import cv2
+
+        n = int(self._colour_cells.sum())
+        inside = self._colour_cells.astype(np.float32)
+        out = []
+        for c in range(3):
+            grid = np.zeros((COLOUR_GRID, COLOUR_GRID), np.float32)
+            grid[self._colour_cells] = 100.0 * change[c * n:(c + 1) * n]
+            out.append(cv2.resize(_extend(grid, inside), self.size[::-1], interpolation=cv2.INTER_CUBIC))
+        return np.dstack(out) * self._face_alpha[:, :, None]
+
+    def texture_fields(self, change: np.ndarray, shapes: list) -> list:
+        """A change of texture features as log-magnitude fields, one per subband of ``shapes``
+        (``[(shape_x, shape_y), ...]`` per level, finest first)."""
+        import cv2
+
+        n = int(self._texture_cells.sum())
+        out, k = [], 0
+        for pair in shapes:
+            fields = []
+            for hw in pair:
+                grid = np.zeros((TEXTURE_GRID, TEXTURE_GRID), np.float32)
+                grid[self._texture_cells] = change[k * n:(k + 1) * n]
+                grid = _extend(grid, self._texture_cells.astype(np.float32))
+                fields.append(cv2.resize(grid, (hw[-1], hw[-2]), interpolation=cv2.INTER_CUBIC))
+                k += 1
+            out.append(tuple(fields))
+        return out
 
 
 @dataclass
@@ -108,10 +178,152 @@ class FaceModel:
     covariates: dict[str, np.ndarray] = field(default_factory=dict)
     levels: dict[str, list[str]] = field(default_factory=dict)  # text covariates: the two levels (0, 1)
     directions: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)  # covariate -> part -> scores/unit
+    #: covariate -> part -> ridge coefficients on that part's weights (and "intercept"): the predictor,
+    #: kept apart from the direction (see :func:`covariation`).
+    predictors: dict[str, dict[str, np.ndarray]] = field(default_factory=dict)
+    #: The members' mean shape-free image ``(h, w, 3)`` and mean smoothed magnitudes (eq. 7) in the
+    #: frame: what :meth:`render` starts from (the set's textured prototype, at the model's resolution).
+    mean_image: np.ndarray | None = None
+    mean_sigmas: list | None = None
 
     def direction(self, covariate: str, part: str) -> np.ndarray:
         """How the part's features change per unit of ``covariate``, in feature space ``(d,)``."""
         return self.directions[covariate][part] @ self.parts[part].components[: len(self.directions[covariate][part])]
+
+    def fit_direction(self, covariate: str) -> None:
+        """Store, for ``covariate``, every part's transform direction (:func:`covariation`) and the
+        predictor: a ridge regression from all parts' weights (each part scaled by its total SD,
+        penalty chosen by cross-validation)."""
+        import warnings
+
+        from sklearn.linear_model import RidgeCV
+
+        values = self.covariates[covariate]
+        self.directions[covariate] = {p: covariation(self.scores[p], values) for p in self.parts}
+        ok = ~np.isnan(values)
+        scale = {p: np.sqrt(self.parts[p].total_variance) for p in self.parts}
+        X = np.hstack([self.scores[p][ok] / scale[p] for p in self.parts])
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            ridge = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(X, values[ok])
+        coef, k = {}, 0
+        for p in self.parts:
+            n = self.scores[p].shape[1]
+            coef[p] = ridge.coef_[k:k + n] / scale[p]
+            k += n
+        coef["intercept"] = np.array([ridge.intercept_])
+        self.predictors[covariate] = coef
+
+    def predict(self, covariate: str, weights: dict[str, np.ndarray]) -> float:
+        """The stored predictor's estimate of ``covariate`` for a face with these part weights."""
+        c = self.predictors[covariate]
+        return float(c["intercept"][0] + sum(weights[p] @ c[p] for p in self.parts))
+
+    def along(self, covariate: str, amount: float, mode: str = "perceived") -> dict[str, np.ndarray]:
+        """Part weights, relative to the mean, for a change of ``amount`` in ``covariate``.
+
+        Always along the co-variation pattern (how faces differ with the
+        covariate). ``mode="physical"``: the pattern's own size, the average
+        difference between faces ``amount`` apart. ``mode="perceived"``
+        (default): scaled so the model's predictor estimates a change of
+        ``amount``. A predictor regresses to the mean (for real faces 10 y
+        apart it estimates about r^2 x 10 y), so the perceived step is the
+        larger one; it is the one that makes a face *look* ``amount`` older.
+        """
+        if covariate not in self.directions:
+            raise FacetexError(f"the model has no {covariate!r} direction: run 'facetex model direction "
+                               f"MODEL --covariate {covariate}' first (it has: {', '.join(self.directions) or 'none'})")
+        d = self.directions[covariate]
+        step = float(amount)
+        if mode == "perceived":
+            seen = sum(d[p] @ self.predictors[covariate][p] for p in self.parts)
+            if abs(seen) < 1e-12:
+                raise FacetexError(f"the model's predictor does not see the {covariate} direction")
+            step /= seen
+        elif mode != "physical":
+            raise FacetexError(f"unknown direction mode {mode!r} (use perceived or physical)")
+        return {p: step * d[p] for p in self.parts}
+
+    def direction_pair(self, covariate: str, amount: float, mode: str = "perceived") -> tuple[Face, Face]:
+        """Two rendered faces, the mean and the mean moved by :meth:`along`: a model direction as the
+        source and destination of :func:`facetex.transform.transform`, so a model and two prototypes
+        drive the same engine with the same three changes (shape, colour, texture)."""
+        step = self.along(covariate, amount, mode)
+        return self.render(), self.render(step)
+
+    def weights(self, sd: dict[str, dict[int, float]] | None = None, clamp: bool = True) -> dict[str, np.ndarray]:
+        """Per part, PCA weights from ``{part: {component index (0-based): value in SD}}`` (others 0),
+        limited to +-3 SD unless ``clamp`` is False."""
+        out = {}
+        for part, values in (sd or {}).items():
+            if part not in self.parts:
+                raise FacetexError(f"the model has no {part} part (it has {', '.join(self.parts)})")
+            m = self.parts[part]
+            z = np.zeros(m.n_components)
+            for i, v in values.items():
+                if not 0 <= i < m.n_components:
+                    raise FacetexError(f"{part} has components 1 to {m.n_components}, not {i + 1}")
+                z[i] = v
+            w = m.from_sd(z)
+            out[part] = m.clamp(w) if clamp else w
+        return out
+
+    def render(self, weights: dict[str, np.ndarray] | None = None) -> Face:
+        """The face at a point of model space, in the model's frame.
+
+        ``weights``: per part, PCA weights (see :meth:`weights`; a missing part
+        is at its mean). Colour: the members' mean shape-free image with the
+        colour model's change added in CIE Lab. Texture: every subband rescaled
+        (eq. 8) to the members' mean smoothed magnitudes times the texture
+        model's change (in log magnitude). Shape: the result warped from the
+        mean shape into the shape model's instance. All weights zero give the
+        set's textured prototype at the model's resolution.
+        """
+        import cv2
+
+        from .template import Template
+        from .texture import EPS, face_mask, match_texture
+        from .warp import Mesh, remap
+
+        if self.mean_image is None:
+            raise FacetexError("this model has no mean image (built by an older facetex): build it again")
+        weights = weights or {}
+        layout = self.frame.layout_object()
+        frame = self.frame
+        frame._prepare(layout)
+        points = frame.shape
+        if "shape" in weights and "shape" in self.parts:
+            points = self.parts["shape"].instance(weights["shape"]).reshape(-1, 2)
+        # Everything is moved into the new shape first and the texture is matched there, so the
+        # face's magnitudes are exact in its own shape (warping after matching would blur them).
+        mesh = Mesh(points, frame.size)
+        mapx, mapy = mesh.maps(mesh.source_vertices(frame.shape))
+
+        def moved(a: np.ndarray) -> np.ndarray:
+            h, w = a.shape[:2]
+            if (h, w) == tuple(frame.size):
+                return remap(a, mapx, mapy, sharp=True)
+            full = cv2.resize(a, frame.size[::-1], interpolation=cv2.INTER_LINEAR)
+            return cv2.resize(remap(full, mapx, mapy), (w, h), interpolation=cv2.INTER_AREA)
+
+        img = moved(self.mean_image.astype(np.float32))
+        if "colour" in weights and "colour" in self.parts:
+            m = self.parts["colour"]
+            lab = cv2.cvtColor(np.clip(img, 0, 1), cv2.COLOR_RGB2Lab)
+            lab += moved(frame.colour_field((m.instance(weights["colour"]) - m.mean).astype(np.float32)))
+            img = cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)
+        target = self.mean_sigmas
+        if "texture" in weights and "texture" in self.parts:
+            m = self.parts["texture"]
+            change = frame.texture_fields((m.instance(weights["texture"]) - m.mean).astype(np.float32),
+                                          [(a.shape, b.shape) for a, b in target])
+            e = np.float32(EPS)
+            target = [tuple(np.maximum((s + e) * np.exp(d) - e, 0) for s, d in zip(pair, dpair))
+                      for pair, dpair in zip(target, change)]
+        target = [tuple(moved(np.ascontiguousarray(t)) for t in pair) for pair in target]
+        template = Template(points, frame.lines)
+        img = match_texture(img, target, mask=face_mask(template, frame.size, layout))
+        return Face(Template(points, self.frame.lines), np.clip(img, 0, 1), layout=layout)
 
     def variance_rows(self) -> list[tuple]:
         """``(part, PC, variance, percent, cumulative percent)`` for every component."""
@@ -130,15 +342,26 @@ class FaceModel:
                   "meta": np.array(json.dumps({"size": list(self.frame.size), "layout": self.frame.layout,
                                                "names": self.names, "parts": list(self.parts),
                                                "covariates": list(self.covariates), "levels": self.levels,
-                                               "directions": {c: list(p) for c, p in self.directions.items()}}))}
+                                               "lines": [{"points": [int(i) for i in ln.indices],
+                                                          "closed": bool(ln.closed)} for ln in self.frame.lines],
+                                               "directions": {c: list(p) for c, p in self.directions.items()},
+                                               "predictors": {c: list(p) for c, p in self.predictors.items()}}))}
         for part, m in self.parts.items():
             arrays.update(m.to_arrays(f"{part}_"))
             arrays[f"{part}_scores"] = self.scores[part]
         for name, v in self.covariates.items():
             arrays[f"covariate_{name}"] = v
+        if self.mean_image is not None:
+            arrays["mean_image"] = self.mean_image.astype(np.float16)
+            for k, pair in enumerate(self.mean_sigmas):
+                for o, sig in enumerate(pair):
+                    arrays[f"mean_sigma_{k}_{o}"] = sig.astype(np.float16)
         for name, parts in self.directions.items():
             for part, d in parts.items():
                 arrays[f"direction_{name}__{part}"] = d
+        for name, parts in self.predictors.items():
+            for part, c in parts.items():
+                arrays[f"predictor_{name}__{part}"] = np.asarray(c, np.float64)
         save_npz(path, arrays)
 
     @classmethod
@@ -154,10 +377,21 @@ class FaceModel:
             parts = {p: PCAModel.from_arrays(a, f"{p}_") for p in meta["parts"]}
             directions = {c: {p: np.asarray(a[f"direction_{c}__{p}"]) for p in ps}
                           for c, ps in meta.get("directions", {}).items()}
-            return cls(ModelFrame(np.asarray(a["frame_shape"]), tuple(meta["size"]), meta["layout"]), parts,
-                       list(meta["names"]), {p: np.asarray(a[f"{p}_scores"]) for p in parts},
+            predictors = {c: {p: np.asarray(a[f"predictor_{c}__{p}"]) for p in ps}
+                          for c, ps in meta.get("predictors", {}).items()}
+            image = np.asarray(a["mean_image"], np.float32) if "mean_image" in a else None
+            sigmas = None
+            if image is not None:
+                sigmas = [tuple(np.asarray(a[f"mean_sigma_{k}_{o}"], np.float32) for o in range(2))
+                          for k in range(LEVELS)]
+            from .template import Line
+
+            lines = [Line(tuple(ln["points"]), bool(ln["closed"])) for ln in meta.get("lines", [])]
+            frame = ModelFrame(np.asarray(a["frame_shape"]), tuple(meta["size"]), meta["layout"], lines)
+            return cls(frame, parts, list(meta["names"]), {p: np.asarray(a[f"{p}_scores"]) for p in parts},
                        {c: np.asarray(a[f"covariate_{c}"], float) for c in meta["covariates"]},
-                       meta.get("levels", {}), directions)
+                       meta.get("levels", {}), directions, predictors=predictors, mean_image=image,
+                       mean_sigmas=sigmas)
         except (KeyError, ValueError, TypeError) as exc:
             raise FacetexError(f"malformed face model ({exc})", path) from None
 
@@ -176,10 +410,14 @@ def build(faces: Sequence[Face], parts: Sequence[str] = PARTS, variance: float =
     bad = [p for p in parts if p not in PARTS]
     if bad:
         raise FacetexError(f"unknown model part {bad[0]!r} (use {', '.join(PARTS)})")
+    from .prototype import MemberSum
+
     frame = ModelFrame.from_faces(faces)
     frame.features(faces[0])  # prepares the mesh and masks once, before the threads share them
     accs = {p: PCAAccumulator() for p in parts}
-    for feats in track(imap(frame.features, faces, workers), len(faces), "model", progress):
+    members = MemberSum()  # the prototype's running sums: the same warped members feed both
+    for img, sigmas, feats in track(imap(frame.describe, faces, workers), len(faces), "model", progress):
+        members.add(img, sigmas)
         for p in parts:
             accs[p].add(feats[p][None])
     models = {p: accs[p].model(variance) for p in parts}
@@ -187,7 +425,9 @@ def build(faces: Sequence[Face], parts: Sequence[str] = PARTS, variance: float =
     for feats in track(imap(frame.features, faces, workers), len(faces), "scores", progress):
         for p in parts:
             scores[p].append(models[p].project(feats[p]))
-    return FaceModel(frame, models, [f.name for f in faces], {p: np.array(v) for p, v in scores.items()})
+    members.colour *= np.float32(1.0 / members.count)
+    return FaceModel(frame, models, [f.name for f in faces], {p: np.array(v) for p, v in scores.items()},
+                     mean_image=members.colour, mean_sigmas=members.sigma.mean())
 
 
 def read_covariates(path: str | os.PathLike, names: Sequence[str], id_column: str) -> tuple[dict, dict, dict]:
@@ -303,4 +543,56 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
         out["r"] = float(np.mean([np.corrcoef(p, y)[0, 1] for p in preds]))
         out["mae"] = float(np.mean([np.abs(p - y).mean() for p in preds]))
         out["mae_mean"] = float(np.abs(y - y.mean()).mean())
+    return out
+
+
+def modes_sheet(model: FaceModel, n: int = 5, sd: float = 2.0, tile_height: int = 240) -> np.ndarray:
+    """A contact sheet of each part's first ``n`` modes at ``-sd, 0, +sd`` SD, and a scree plot under it.
+
+    Float32 RGB; one row per mode (``part PCk``), three columns.
+    """
+    from .figures import bar_chart, contact_sheet
+
+    images, captions = [], []
+    mean = model.render()
+    for part, m in model.parts.items():
+        for i in range(min(n, m.n_components)):
+            for v in (-sd, 0.0, sd):
+                images.append(model.render(model.weights({part: {i: v}})).image if v else mean.image)
+                captions.append(f"{part} PC{i + 1} {v:+g} SD" if v else f"{part} PC{i + 1}: mean")
+    grid = contact_sheet(images, captions, columns=3, tile_height=tile_height)
+    k = max(min(10, m.n_components) for m in model.parts.values())
+    series = {part: [100 * float(m.variance_ratio[i]) if i < m.n_components else 0.0 for i in range(k)]
+              for part, m in model.parts.items()}
+    scree = bar_chart([f"PC{i + 1}" for i in range(k)], series, title="variance explained per component",
+                      ylabel="% of the part's variance", size=(360, grid.shape[1]))
+    return np.vstack([grid, scree])
+
+
+def sample_weights(model: FaceModel, n: int, seed: int | None = None, limit: float = 3.0) -> list[dict]:
+    """``n`` random points of model space: every part's weights drawn from its components' normal
+    distribution (independent, in SD units) and clamped to +-``limit`` SD."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        w = {}
+        for part, m in model.parts.items():
+            z = np.clip(rng.standard_normal(m.n_components), -limit, limit)
+            w[part] = m.from_sd(z)
+        out.append(w)
+    return out
+
+
+def parse_pcs(values: Sequence[str] | None, part: str) -> dict[int, float]:
+    """``["1=2", "3=-1.5"]`` (1-based component = SD) -> ``{0: 2.0, 2: -1.5}``."""
+    out = {}
+    for text in values or []:
+        key, sep, val = text.partition("=")
+        try:
+            k, v = int(key), float(val)
+        except ValueError:
+            k, v = 0, math.nan
+        if not sep or k < 1 or not math.isfinite(v):
+            raise FacetexError(f"--{part}-pc wants COMPONENT=SD with COMPONENT from 1 (e.g. 1=2.5), not {text!r}")
+        out[k - 1] = v
     return out

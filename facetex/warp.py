@@ -169,16 +169,25 @@ class Mesh:
         h, w = self.shape
         return mapx.reshape(h, w), mapy.reshape(h, w)
 
-    def warp(self, image: np.ndarray, src_points: np.ndarray) -> np.ndarray:
-        """Warp ``image`` (float32 ``(H, W, C)``) whose points are ``src_points`` onto this mesh."""
+    def warp(self, image: np.ndarray, src_points: np.ndarray, sharp: bool = False) -> np.ndarray:
+        """Warp ``image`` (float32 ``(H, W, C)``) whose points are ``src_points`` onto this mesh
+        (``sharp``: see :func:`remap`)."""
         mapx, mapy = self.maps(self.source_vertices(src_points))
-        return remap(image, mapx, mapy)
+        return remap(image, mapx, mapy, sharp)
 
 
-def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray) -> np.ndarray:
-    """Bilinear resampling of ``image`` at ``(mapx, mapy)``; outside, the edge is repeated."""
+def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, sharp: bool = False) -> np.ndarray:
+    """Resampling of ``image`` at ``(mapx, mapy)``; outside, the edge is repeated.
+
+    Bilinear by default. ``sharp=True``: Lanczos (8 x 8), for where the finest
+    wavelet level is measured: bilinear interpolation at a half-pixel offset
+    removes a third of that level's smoothed magnitude (measured in the face
+    model's 448 px frame: log sigma -0.40 to -0.48 after a shape change, -0.07
+    to -0.11 with Lanczos), and by an amount that depends on the offset.
+    """
+    kind = cv2.INTER_LANCZOS4 if sharp else cv2.INTER_LINEAR
     out = cv2.remap(np.ascontiguousarray(image, dtype=np.float32), mapx, mapy,
-                    interpolation=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                    interpolation=kind, borderMode=cv2.BORDER_REPLICATE)
     return out if out.ndim == image.ndim else out[:, :, None]
 
 

@@ -131,3 +131,85 @@ def test_a_truncated_face_model_is_one_clear_line(twelve, tmp_path, capsys):
     (tmp_path / "cut.npz").write_bytes(out.read_bytes()[:4000])
     code, _, err = run(capsys, "model", "direction", tmp_path / "cut.npz", "--covariate", "x")
     assert code == 1 and "cut.npz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+@pytest.fixture(scope="module")
+def aged_model(twelve, london, tmp_path_factory):
+    """A model of twelve London faces with their ages and the age direction stored."""
+    out = tmp_path_factory.mktemp("aged") / "m.npz"
+    assert main([str(a) for a in ("model", "build", twelve, "-o", out, "--covariates",
+                                  london / "london_info.csv", "-q")]) == 0
+    assert main(["model", "direction", str(out), "--covariate", "face_age", "--repeats", "1", "-q"]) == 0
+    return out
+
+
+def _weights_of(model, face):
+    feats = model.frame.features(face)
+    return {p: model.parts[p].to_sd(model.parts[p].project(feats[p])) for p in model.parts}
+
+
+def test_a_rendered_face_lands_where_it_was_asked_in_model_space(aged_model):
+    """Render a point of model space, measure the rendered face again: its scores are the ones asked for."""
+    model = FaceModel.load(aged_model)
+    mean = _weights_of(model, model.render())
+    # The mean face sits at the mean (texture: the mean magnitude is not the mean log magnitude, a
+    # third of an SD apart on these twelve faces).
+    for part, tol in (("shape", 0.02), ("colour", 0.1), ("texture", 0.5)):
+        assert np.abs(mean[part][:3]).max() < tol, (part, mean[part][:3])
+    for part, tol in (("shape", 0.05), ("colour", 0.25), ("texture", 0.4)):
+        got = _weights_of(model, model.render(model.weights({part: {0: 2.0}})))[part] - mean[part]
+        assert abs(got[0] - 2.0) < tol, (part, got[:3])
+        assert np.abs(got[1:3]).max() < 0.3, (part, got[:3])  # and nowhere else
+
+
+def test_model_render_modes_and_sample_on_the_command_line(aged_model, tmp_path, capsys):
+    from facetex.face import read_face
+    from facetex.imageio import read_image
+
+    code, _, err = run(capsys, "model", "render", aged_model, "--shape-pc", "1=2", "--texture-pc", "2=-1", "-o",
+                       tmp_path / "r.png")
+    assert code == 0, err
+    face = read_face(tmp_path / "r.png")
+    model = FaceModel.load(aged_model)
+    assert face.size == tuple(model.frame.size)
+    assert np.allclose(face.points, model.render(model.weights({"shape": {0: 2.0}})).points, atol=1e-3)
+    code, _, err = run(capsys, "model", "render", aged_model, "--colour-pc", "99=1", "-o", tmp_path / "x.png")
+    assert code == 1 and "colour has components 1 to" in err and not (tmp_path / "x.png").exists()
+    code, _, err = run(capsys, "model", "render", aged_model, "--shape-pc", "one=1", "-o", tmp_path / "x.png")
+    assert code == 1 and "COMPONENT=SD" in err
+    # modes: one row of three tiles per mode and part, then the scree plot
+    assert run(capsys, "model", "modes", aged_model, "--n", "1", "-o", tmp_path / "m1.png")[0] == 0
+    assert run(capsys, "model", "modes", aged_model, "--n", "2", "-o", tmp_path / "m2.png")[0] == 0
+    h1, h2 = read_image(tmp_path / "m1.png").shape[0], read_image(tmp_path / "m2.png").shape[0]
+    assert h2 - h1 > 3 * 200  # three more rows (one per part)
+    # sample: the same seed gives the same faces, another seed others
+    for name, seed in (("a", 1), ("b", 1), ("c", 2)):
+        assert run(capsys, "model", "sample", aged_model, "-n", "2", "--seed", seed, "-o", tmp_path / name)[0] == 0
+    a, b, c = ((tmp_path / n / "sample_0002.png").read_bytes() for n in "abc")
+    assert a == b and a != c
+
+
+def test_transform_along_a_model_direction_makes_faces_older(aged_model, london, tmp_path, capsys):
+    from facetex.face import read_face
+
+    model = FaceModel.load(aged_model)
+    subject = sorted(london.glob("*_03.jpg"))[20]  # not one of the twelve
+    before = model.predict("face_age", {p: model.parts[p].project(f) for p, f in
+                                        model.frame.features(read_face(subject)).items()})
+    ages = {}
+    for amount in ("+10", "-10"):
+        out = tmp_path / f"along{amount}.png"
+        code, _, err = run(capsys, "transform", subject, "--model", aged_model, "--along", f"face_age={amount}",
+                           "-o", out)
+        assert code == 0, err
+        feats = model.frame.features(read_face(out))
+        ages[amount] = model.predict("face_age", {p: model.parts[p].project(f) for p, f in feats.items()})
+    assert ages["+10"] - before > 2 and before - ages["-10"] > 2, (before, ages)
+    for argv, needle in ((["--model", aged_model], "needs --along"),
+                         (["--model", aged_model, "--along", "height=+3"], "no 'height' direction"),
+                         (["--model", aged_model, "--along", "face_age"], "COVARIATE=AMOUNT"),
+                         (["--model", aged_model, "--along", "face_age=1", "--from", subject], "not both"),
+                         ([], "needs --from")):
+        code, _, err = run(capsys, "transform", subject, *argv, "-o", tmp_path / "bad.png")
+        assert code == 1 and needle in err and len(err.strip().splitlines()) == 1, (argv, err)
+        assert not (tmp_path / "bad.png").exists()
