@@ -374,6 +374,8 @@ def cmd_edit(args) -> int:
 
 
 def cmd_model_build(args) -> int:
+    import numpy as np
+
     from .imageio import atomic_write_bytes
     from .model import build, read_covariates
 
@@ -391,6 +393,9 @@ def cmd_model_build(args) -> int:
     t0 = time.perf_counter()
     model = build(faces, parts, args.variance, workers=args.workers, progress=True)
     model.covariates, model.levels = covariates, levels
+    for name in covariates:  # every covariate's direction and predictor, ready for transform --along
+        if (~np.isnan(covariates[name])).sum() >= 3:
+            model.fit_direction(name)
     model.save(out)
     vars_rows = ["part,PC,variance,percent,cumulative"] + [f"{p},{i},{v:.6g},{pc:.3f},{cum:.3f}"
                                                             for p, i, v, pc, cum in model.variance_rows()]

@@ -57,16 +57,18 @@ KINDS = {
     "delineate": "each", "mirror": "each", "symmetrise": "each", "symmetrize": "each", "caricature": "each",
     "mask": "each", "crop": "each", "pad": "each", "resize": "each", "rotate": "each", "draw": "each",
     "label": "each", "transform": "each", "align": "each",
-    "average": "all", "sheet": "all", "loop": "all", "continuum": "pair",
+    "average": "all", "sheet": "all", "loop": "all", "continuum": "pair", "model-build": "all",
 }
-#: Verbs whose item writes one image file (the others write into a folder).
-FILE_OUTPUT = {"average", "sheet"}
+#: Verbs whose item writes one file (the others write into a folder).
+FILE_OUTPUT = {"average", "sheet", "model-build"}
+#: Job verbs that are a command's sub-command: ``model-build`` is ``facetex model build``.
+SUBCOMMANDS = {"model-build": ("model", "build")}
 #: Options whose value names a face (resolved like inputs; "@step" allowed), by
 #: the verb's own option destinations (``--to`` is a face for transform, pixels for align).
 FACE_DESTS = {"source", "destination", "norm", "reference"}
 FACE_OPTIONS = {"from", "to", "norm", "reference"}  # the job-file keys that may hold "@step"
 #: Options whose value names some other file.
-FILE_OPTIONS = {"model", "layout", "gif"}
+FILE_OPTIONS = {"model", "layout", "gif", "covariates"}
 #: Step keys that are not verb options.
 STEP_KEYS = {"name", "verb", "inputs", "output", "rows", "table"}
 #: Row keys that name the item's face (table form).
@@ -211,7 +213,7 @@ def _order(raw_steps, names, problems) -> list[int]:
         refs = set()
         if isinstance(raw, dict):
             for key, v in raw.items():
-                if key in ("inputs",) or key in FACE_OPTIONS:
+                if key in ("inputs",) or key in FACE_OPTIONS or key in FILE_OPTIONS:
                     refs |= _refs(v)
             for row in raw.get("rows", []) if isinstance(raw.get("rows", []), list) else []:
                 if isinstance(row, dict):
@@ -285,9 +287,10 @@ def _parser_for(verb: str) -> argparse.ArgumentParser:
     """The verb's own command-line parser (built once: a job checks every item with it)."""
     from .cli import build_parser
 
-    parser = build_parser()
-    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
-    verb_parser = sub.choices[verb]
+    verb_parser = build_parser()
+    for word in SUBCOMMANDS.get(verb, (verb,)):
+        sub = next(a for a in verb_parser._actions if isinstance(a, argparse._SubParsersAction))
+        verb_parser = sub.choices[word]
 
     def error(message):  # argparse would print the usage and exit; a job collects the complaint
         raise _ArgError(message)
@@ -302,7 +305,7 @@ class _ArgError(Exception):
 
 def _check_argv(verb: str, argv: list[str]) -> argparse.Namespace:
     """The verb's own parser on an item's command line; its complaint as :class:`_ArgError`."""
-    return _parser_for(verb).parse_args(argv[1:])
+    return _parser_for(verb).parse_args(argv[len(SUBCOMMANDS.get(verb, (verb,))):])
 
 
 def _option_flags(verb: str) -> dict[str, tuple[str, argparse.Action]]:
@@ -332,7 +335,19 @@ def _option_argv(verb: str, options: dict, base: Path, planned: dict, where: str
             inputs += files
             argv += [flag, str(files[0]) if files else str(value)]
             continue
-        if key in FILE_OPTIONS and isinstance(value, str) and not value.startswith("@"):
+        if key in FILE_OPTIONS and isinstance(value, str) and value.startswith("@"):
+            ref = value[1:].split("/")[0]
+            want = {"model": ".npz", "layout": ".json", "covariates": ".csv"}.get(key, "")
+            made = [q for q in planned.get(ref, []) if q.suffix.lower() == want]
+            if "/" in value:
+                made = [q for q in made if q.name == value.split("/", 1)[1]]
+            if ref in planned and len(made) != 1:
+                problems.add(where, f"{value} names {len(made)} files; {key} needs exactly one")
+            if made:
+                inputs.append(made[0])
+                argv += [flag, str(made[0])]
+            continue
+        if key in FILE_OPTIONS and isinstance(value, str):
             p = Path(value)
             if key == "gif":
                 continue  # the runner places it in the output root
@@ -395,11 +410,12 @@ def _expand(raw: dict, name: str, verb: str, base: Path, root: Path, planned: di
     where = f"step {name!r}"
     kind = KINDS[verb]
     options = {k: v for k, v in raw.items() if k not in STEP_KEYS}
-    out = root / str(raw.get("output") or (f"{name}.png" if verb in FILE_OUTPUT else name))
+    default = f"{name}.npz" if verb == "model-build" else f"{name}.png" if verb in FILE_OUTPUT else name
+    out = root / str(raw.get("output") or default)
     rows = _rows(raw, base, where, problems)
     items: list[Item] = []
     after = set()
-    for key in ("inputs", *FACE_OPTIONS):
+    for key in ("inputs", *FACE_OPTIONS, *FILE_OPTIONS):
         after |= _refs(raw.get(key))
     face_inputs = verb not in ("sheet", "label", "delineate")
     if rows is not None:  # the table form: every row is an item
@@ -457,7 +473,7 @@ def _item(verb, step, label, faces, out: Path, options, base, planned, where, pr
     opt_argv = _option_argv(verb, options, base, planned, where, problems, inputs)
     outputs = _outputs_of(verb, faces, out, options)
     dest = out.parent if verb == "delineate" else out
-    argv = [verb, *map(str, faces), "-o", str(dest)] + opt_argv
+    argv = [*SUBCOMMANDS.get(verb, (verb,)), *map(str, faces), "-o", str(dest)] + opt_argv
     if verb == "delineate":
         argv += ["--copy-image", "--overwrite"]
     if verb in ("continuum", "loop") and options.get("gif"):
@@ -499,6 +515,8 @@ def _outputs_of(verb: str, faces: list[Path], out: Path, options: dict) -> list[
     """The files an item will write (known before it runs: later steps may use them)."""
     if verb == "delineate":
         return [out, tem_path_for(out)]
+    if verb == "model-build":
+        return [out, out.with_suffix(".vars.csv"), out.with_suffix(".scores.csv")]
     if verb in FILE_OUTPUT:
         return [out] + ([tem_path_for(out)] if verb == "average" else [])
     if verb == "continuum":

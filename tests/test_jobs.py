@@ -355,3 +355,43 @@ output = "both.png"
     code, _, err = run(capsys, "run", tmp_path / "job.toml")
     assert code == 0, err
     assert (tmp_path / "out" / "young_mirrored.png").exists() and (tmp_path / "out" / "young_mirrored.tem").exists()
+
+
+def test_a_job_builds_a_face_model_and_transforms_along_it(tmp_path, capsys, london):
+    """model-build is a job verb; its model (and covariates) feed a later transform step by @step."""
+    faces = [str(p) for p in sorted(london.glob("*_03.jpg"))[:12]]
+    job = tmp_path / "job.toml"
+    job.write_text(f"""
+[[step]]
+name = "agemodel"
+verb = "model-build"
+inputs = {faces!r}
+covariates = "{london / 'london_info.csv'}"
+parts = "shape,colour,texture"
+[[step]]
+name = "older"
+verb = "transform"
+inputs = ["{DEMO}/young.png"]
+model = "@agemodel"
+along = "face_age=+10"
+""".replace("'", '"'))
+    code, out, err = run(capsys, "run", job, "--dry-run")
+    assert code == 0, err
+    assert "facetex model build" in out and "--model" in out
+    code, out, err = run(capsys, "run", job, "-q")
+    assert code == 0, err
+    root = tmp_path / "out"
+    assert {p.name for p in root.iterdir()} >= {"agemodel.npz", "agemodel.vars.csv", "agemodel.scores.csv"}
+    from facetex.model import FaceModel
+
+    model = FaceModel.load(root / "agemodel.npz")
+    assert "face_age" in model.directions and "face_gender" in model.covariates
+    before, after = (model.frame.features(read_face(p)) for p in (DEMO / "young.png", root / "older" / "young.png"))
+    age = [model.predict("face_age", {k: model.parts[k].project(f[k]) for k in model.parts}) for f in (before, after)]
+    assert age[1] - age[0] > 2, age
+    prov = read_provenance(root / "older" / "young.png")
+    # the stimulus says which model made it, by content
+    import hashlib
+
+    digest = hashlib.sha256((root / "agemodel.npz").read_bytes()).hexdigest()
+    assert {"file": "agemodel.npz", "sha256": digest} in prov["inputs"]
