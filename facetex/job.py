@@ -58,11 +58,12 @@ KINDS = {
     "mask": "each", "crop": "each", "pad": "each", "resize": "each", "rotate": "each", "draw": "each",
     "label": "each", "transform": "each", "align": "each",
     "average": "all", "sheet": "all", "loop": "all", "continuum": "pair", "model-build": "all",
+    "model-render": "all",
 }
 #: Verbs whose item writes one file (the others write into a folder).
-FILE_OUTPUT = {"average", "sheet", "model-build"}
+FILE_OUTPUT = {"average", "sheet", "model-build", "model-render"}
 #: Job verbs that are a command's sub-command: ``model-build`` is ``facetex model build``.
-SUBCOMMANDS = {"model-build": ("model", "build")}
+SUBCOMMANDS = {"model-build": ("model", "build"), "model-render": ("model", "render")}
 #: Options whose value names a face (resolved like inputs; "@step" allowed), by
 #: the verb's own option destinations (``--to`` is a face for transform, pixels for align).
 FACE_DESTS = {"source", "destination", "norm", "reference"}
@@ -262,6 +263,17 @@ def _resolve(value: str, base: Path, planned: dict, where: str, problems, *, fac
     return found
 
 
+def _model_file(value: str, base: Path, planned: dict, where: str, problems) -> list[Path]:
+    """The face model named by ``value``: a ``.npz`` path, or ``@step`` for the one a step builds."""
+    if value.startswith("@"):
+        return [q for q in planned.get(value[1:].split("/")[0], []) if q.suffix.lower() == ".npz"]
+    p = Path(value).expanduser()
+    p = p if p.is_absolute() else base / p
+    if not p.exists():
+        problems.add(where, f"model {value!r} not found")
+    return [p]
+
+
 def _literal(value: str, base: Path, where: str, problems, face: bool) -> list[Path]:
     p = Path(value).expanduser()
     p = p if p.is_absolute() else base / p
@@ -366,6 +378,9 @@ def _option_argv(verb: str, options: dict, base: Path, planned: dict, where: str
             elif value == isinstance(action, argparse._StoreTrueAction):
                 argv.append(flag)
             continue
+        if isinstance(action, argparse._AppendAction):  # a repeatable option: one flag per value
+            argv += [f"{flag}={v}" for v in (value if isinstance(value, list) else [value])]
+            continue
         if isinstance(value, list):
             value = ",".join(str(v) for v in value)
         if isinstance(value, bool):
@@ -445,6 +460,9 @@ def _expand(raw: dict, name: str, verb: str, base: Path, root: Path, planned: di
             return Step(name, verb, [], [], after)
         files = []
         for v in inputs:
+            if verb == "model-render":  # its input is a model file (or the step that builds it)
+                files += _model_file(str(v), base, planned, where, problems)
+                continue
             files += _resolve(str(v), base, planned, where, problems, face=face_inputs, many=True)
         if verb == "align" and not any(k in options for k in ("to", "reference")):
             kind = "all"  # aligned to each other: one item sees every face
@@ -518,7 +536,7 @@ def _outputs_of(verb: str, faces: list[Path], out: Path, options: dict) -> list[
     if verb == "model-build":
         return [out, out.with_suffix(".vars.csv"), out.with_suffix(".scores.csv")]
     if verb in FILE_OUTPUT:
-        return [out] + ([tem_path_for(out)] if verb == "average" else [])
+        return [out] + ([tem_path_for(out)] if verb in ("average", "model-render") else [])
     if verb == "continuum":
         steps = int(options.get("steps", 5))
         a, b = faces

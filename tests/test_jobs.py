@@ -374,6 +374,11 @@ verb = "transform"
 inputs = ["{DEMO}/young.png"]
 model = "@agemodel"
 along = "face_age=+10"
+[[step]]
+name = "pc1"
+verb = "model-render"
+inputs = ["@agemodel"]
+shape_pc = ["1=2", "2=-1"]
 """.replace("'", '"'))
     code, out, err = run(capsys, "run", job, "--dry-run")
     assert code == 0, err
@@ -385,6 +390,8 @@ along = "face_age=+10"
     from facetex.model import FaceModel
 
     model = FaceModel.load(root / "agemodel.npz")
+    rendered = read_face(root / "pc1.png")
+    assert np.allclose(rendered.points, model.render(model.weights({"shape": {0: 2.0, 1: -1.0}})).points, atol=1e-3)
     assert "face_age" in model.directions and "face_gender" in model.covariates
     before, after = (model.frame.features(read_face(p)) for p in (DEMO / "young.png", root / "older" / "young.png"))
     age = [model.predict("face_age", {k: model.parts[k].project(f[k]) for k in model.parts}) for f in (before, after)]
