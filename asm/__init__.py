@@ -47,24 +47,61 @@ def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarr
         instead of the face detector.
 
     Raises :class:`~facetex.errors.FacetexError` when no face is found.
+    See :func:`fit_faces` for every face and the fit-quality scores.
     """
     from facetex.errors import FacetexError
 
+    model = model or load_model()
+    fits = fit_faces(image, model, "largest", pupils)
+    if not fits:
+        raise FacetexError("no face found")
+    return model.layout.template(fits[0].points)
+
+
+FACES = ("largest", "all")
+
+
+def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "largest",
+              pupils: np.ndarray | None = None) -> list:
+    """Delineate the faces of ``image``: a list of :class:`asm.quality.Fit`, largest face first.
+
+    ``faces``: ``"largest"`` (at most one fit) or ``"all"`` (one per detected
+    face; detections overlapping a larger one are dropped). ``pupils``
+    (``(2, 2)`` x, y, image-left first) start one fit there instead of the
+    detector. Each fit carries per-point scores and, if the model has a
+    quality model, the expected NME. An empty list: no face found.
+    """
     from .detect import detect_faces
     from .frame import grey_pyramid
+    from .quality import Fit, diagnose
     from .search import initial_pose, pose_from_pupils, search
 
+    if faces not in FACES:
+        from facetex.errors import FacetexError
+
+        raise FacetexError(f"unknown --faces {faces!r} (use largest or all)")
     model = model or load_model()
     pyr = grey_pyramid(image)
     if pupils is not None:
-        pose = pose_from_pupils(model, pupils)
+        starts = [(pose_from_pupils(model, pupils), True, None)]
     else:
-        dets = detect_faces(image)
-        if not dets:
-            raise FacetexError("no face found")
-        pose = initial_pose(model, dets[0].centre, dets[0].width, dets[0].angle)
-    points, _ = search(model, image, pose, pyramid=pyr)
-    return model.layout.template(points)
+        kept = []
+        for d in detect_faces(image):  # largest (confirmed) first
+            if all(np.hypot(*(d.centre - k.centre)) > 0.5 * max(d.width, k.width) for k in kept):
+                kept.append(d)
+        if faces == "largest":
+            kept = kept[:1]
+        starts = [(initial_pose(model, d.centre, d.width, d.angle), d.confirmed, d) for d in kept]
+    fits = []
+    for pose, confirmed, det in starts:
+        state: dict = {}
+        points, _ = search(model, image, pose, pyramid=pyr, state=state)
+        scores, feats = diagnose(model, pyr, state["pose"], state["b"], points, confirmed)
+        fit = Fit(points, scores, feats, detection=det)
+        if model.quality is not None:
+            fit.expected_nme = model.quality.expected_nme(feats)
+        fits.append(fit)
+    return fits
 
 
-__all__ = ["ASMModel", "Settings", "delineate", "load_model", "train"]
+__all__ = ["ASMModel", "Settings", "delineate", "fit_faces", "load_model", "train"]

@@ -52,6 +52,7 @@ class Settings:
     cell: float = 8.0
     perturbations: int = 6
     ridge: float = 1.0
+    quality_folds: int = 2  # held-out folds for learning the fit-quality score (0: none)
 
     def to_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -93,6 +94,7 @@ class ASMModel:
     init_scale: float
     init_offset: np.ndarray
     training: dict = field(default_factory=dict)
+    quality: object = None  # asm.quality.QualityModel: the expected NME of a fit, or None
 
     def level_scale(self, level: int) -> float:
         """Canonical pixels per model unit at ``level`` (0 = finest)."""
@@ -122,6 +124,8 @@ class ASMModel:
                   "training": np.array(json.dumps(self.training)),
                   "init_scale": np.array(self.init_scale), "init_offset": np.asarray(self.init_offset)}
         arrays.update(self.shape.to_arrays())
+        if self.quality is not None:
+            arrays.update(self.quality.to_arrays())
         for k, p in enumerate(self.profiles):
             if isinstance(p, RegressionModel):
                 arrays.update({f"r{k}_weights": p.weights.astype(np.float16), f"r{k}_cell": np.array(p.cell)})
@@ -176,5 +180,8 @@ class ASMModel:
         offset = np.asarray(a["init_offset"], dtype=np.float64)
         if offset.shape != (2,) or not np.isfinite(offset).all() or not np.isfinite(float(a["init_scale"])):
             raise ValueError("initial pose entries are malformed")
+        from .quality import QualityModel
+
         return cls(layout=layout, shape=shape, profiles=profiles, settings=settings,
-                   init_scale=float(a["init_scale"]), init_offset=offset, training=json.loads(str(a["training"])))
+                   init_scale=float(a["init_scale"]), init_offset=offset, training=json.loads(str(a["training"])),
+                   quality=QualityModel.from_arrays(a))

@@ -79,8 +79,11 @@ def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray
 
 
 def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None,
-           levels: range | None = None) -> tuple[np.ndarray, float]:
-    """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost."""
+           levels: range | None = None, state: dict | None = None) -> tuple[np.ndarray, float]:
+    """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost.
+
+    ``state``, if given, receives the final shape parameters ``b`` and ``pose``.
+    """
     pyr = grey_pyramid(image) if pyramid is None else pyramid
     b = np.zeros(model.shape.n_modes)
     levels = range(model.settings.levels - 1, -1, -1) if levels is None else levels
@@ -98,4 +101,6 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
             mean_cost = float(cost.mean())
             if np.mean(moved <= 1.0) >= 0.9:
                 break
+    if state is not None:
+        state.update(b=b, pose=pose)
     return align.apply(pose, model.shape.shape(b)), mean_cost

@@ -128,6 +128,10 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         raise FacetexError("the face detector found none of the training faces")
     model.init_scale = float(np.median(inits[:, 0]))
     model.init_offset = np.median(inits[:, 1:3], axis=0)
+    if settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds:
+        from .quality import calibrate
+
+        model.quality = calibrate(faces, layout, settings, workers, progress, settings.quality_folds)
     model.training = {"faces": len(faces), "mirrored": mirror, "detected": int(len(inits)),
                       "modes": shape.n_modes, "seconds": round(time.perf_counter() - t0, 2),
                       "names": [f.name for f in faces]}

@@ -248,52 +248,104 @@ def cmd_train_asm(args) -> int:
 def cmd_delineate(args) -> int:
     import asm
 
-    from .figures import draw_template
-    from .imageio import read_image, write_image
-    from .progress import track
-    from .template import format_tem, write_tem
-
     from .batch import expand_inputs, make_folder
+    from .cli_verbs import numbers
+    from .parallel import imap
+    from .progress import track
 
     model = asm.load_model(args.model)
     out = make_folder(args.output)
-    from .cli_verbs import numbers
-
     pupils = None
     if args.pupils:
         v = numbers(args.pupils, 4, "--pupils (x1,y1,x2,y2, image-left pupil first)")
         pupils = [[v[0], v[1]], [v[2], v[3]]]
-    failed = 0
-    images = expand_inputs(args.images)
-    for path in track(images, len(images), "delineate", True):
-        path = Path(path)
-        tem = out / f"{path.stem}.tem"
-        try:
+    if args.flag is not None and not args.flag > 0:
+        raise FacetexError(f"--flag must be a positive expected NME (e.g. 0.06), not {args.flag}")
+    images = [Path(p) for p in expand_inputs(args.images)]
+    results = track(imap(lambda p: _delineate_one(p, model, out, args, pupils), images, args.workers),
+                    len(images), "delineate", True)
+    rows, failed = [], 0
+    for path, got in zip(images, results):
+        if isinstance(got, FacetexError):
+            failed += 1
+            print(f"facetex: error: {got}", file=sys.stderr)
+            continue
+        rows += got
+        for r in got:
+            _report(args, f"{path.name}: wrote {out / r['template']} (expected NME {r['expected_nme']})")
+    _write_delineation_table(out / "delineation.csv", rows, {p.name for p in images})
+    flagged = [r for r in rows if r["flagged"] == "yes"]
+    if args.flag is not None:
+        print(f"{len(flagged)} of {len(rows)} faces to check by hand (expected NME > {args.flag:g})"
+              + "".join(f"\n  {r['template']}\t{r['expected_nme']}" for r in flagged))
+    if failed:
+        raise FacetexError(f"{failed} of {len(images)} images not delineated")
+    return 0
+
+
+#: Points highlighted in ``delineate --show`` overlays (the worst-scored).
+SHOW_WORST = 10
+
+
+def _delineate_one(path: Path, model, out: Path, args, pupils):
+    """Delineate one image: the table rows of its faces, or the FacetexError (a batch goes on)."""
+    import asm
+
+    from .figures import draw_template
+    from .imageio import atomic_write_files, read_bytes, read_image, write_image
+    from .template import format_tem
+
+    try:
+        image = read_image(path)
+        fits = asm.fit_faces(image, model, args.faces, pupils)
+        if not fits:
+            raise FacetexError("no face found (give the pupils with --pupils X1,Y1,X2,Y2 to start there)", path)
+        rows = []
+        for k, fit in enumerate(fits, 1):
+            stem = path.stem if args.faces == "largest" else f"{path.stem}_{k}"
+            tem = out / f"{stem}.tem"
             if tem.exists() and not args.overwrite:
                 raise FacetexError(f"{tem} exists (pass --overwrite to replace it)", path)
             if tem.resolve() == path.with_suffix(".tem").resolve() and not args.overwrite:
                 raise FacetexError("would overwrite the image's own template", path)
-            image = read_image(path)
-            try:
-                template = asm.delineate(image, model, pupils=pupils)
-            except FacetexError as exc:
-                raise FacetexError(exc.reason, path) from None
+            template = model.layout.template(fit.points)
+            files = {tem: format_tem(template).encode("utf-8")}
             if args.copy_image:  # the photograph beside its new template: a face later steps can use
-                from .imageio import atomic_write_files, read_bytes
-
-                atomic_write_files({out / path.name: read_bytes(path),
-                                    tem: format_tem(template).encode("utf-8")})
-            else:
-                write_tem(tem, template)
+                files[out / f"{stem}{path.suffix}"] = read_bytes(path)
+            atomic_write_files(files)
+            worst = fit.worst(SHOW_WORST)
             if args.show:
-                write_image(out / f"{path.stem}_overlay.png", draw_template(image, template))
-            _report(args, f"{path.name}: wrote {tem}")
-        except FacetexError as exc:
-            failed += 1
-            print(f"facetex: error: {exc}", file=sys.stderr)
-    if failed:
-        raise FacetexError(f"{failed} of {len(images)} images not delineated")
-    return 0
+                write_image(out / f"{stem}_overlay.png", draw_template(image, template, highlight=worst))
+            e = fit.expected_nme
+            rows.append({"image": path.name, "face": k, "template": tem.name,
+                         "expected_nme": "" if e != e else f"{e:.4f}",
+                         "flagged": "yes" if args.flag is not None and e == e and e > args.flag else "",
+                         "worst_points": ";".join(str(int(i)) for i in worst)})
+        return rows
+    except FacetexError as exc:
+        return exc if exc.path else FacetexError(exc.reason, path)
+
+
+def _write_delineation_table(path: Path, rows: list[dict], images: set[str]) -> None:
+    """``DIR/delineation.csv``: one row per delineated face; rows of images not in this run are kept."""
+    import csv
+    import io
+
+    from .imageio import atomic_write_bytes
+
+    columns = ["image", "face", "template", "expected_nme", "flagged", "worst_points"]
+    kept = []
+    if path.exists():
+        try:
+            with open(path, newline="") as fh:
+                kept = [r for r in csv.DictReader(fh) if r.get("image") not in images]
+        except (OSError, ValueError):
+            kept = []
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, columns, extrasaction="ignore", lineterminator="\n")
+    w.writeheader()
+    w.writerows(kept + rows)
+    atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
 
 
 def cmd_eval_asm(args) -> int:
@@ -634,8 +686,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="DIR", help="folder for DIR/<image stem>.tem")
     p.add_argument("--model", default=None, metavar="MODEL.npz", help="model file (default: the shipped model)")
     p.add_argument("--overwrite", action="store_true", help="replace existing .tem files")
-    p.add_argument("--show", action="store_true", help="also write DIR/<stem>_overlay.png for a visual check")
+    p.add_argument("--show", action="store_true",
+                   help="also write DIR/<stem>_overlay.png for a visual check (the worst-scored points in yellow)")
     p.add_argument("--pupils", metavar="X1,Y1,X2,Y2", help="start from known pupil positions instead of the detector")
+    p.add_argument("--faces", choices=["largest", "all"], default="largest",
+                   help="the largest face (default: DIR/<stem>.tem) or every face (DIR/<stem>_<k>.tem)")
+    p.add_argument("--flag", type=float, metavar="NME",
+                   help="list the faces whose expected NME (fit-quality score) exceeds this, to check by hand")
+    p.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
     p.add_argument("--copy-image", action="store_true",
                    help="also copy each photograph into DIR, so DIR holds delineated faces ready for other commands")
     p.set_defaults(func=cmd_delineate)

@@ -196,3 +196,149 @@ def test_shipped_default_model_loads_and_delineates(test_faces):
     assert model.layout.n_points == 189 and model.training["faces"] == 102
     found = asm.delineate(test_faces[0].pixels(), model).points
     assert nme(found, test_faces[0].points, PUPILS) < 0.06  # (it has seen this face: a sanity check only)
+
+
+# ------------------------------------------------------------------ fit quality, several faces, any layout
+
+def test_the_fit_quality_score_finds_the_fits_to_check_on_the_london_split(split_model, test_faces):
+    """Held-out faces, a batch where one photograph in ten is hard: the score ranks fits by their error."""
+    from scipy.stats import spearmanr
+
+    from asm.evaluate import nme
+    from asm.quality import HARD_CASES, hard_case
+    from facetex.mirror import mirror
+
+    assert split_model.quality is not None  # learned during training, from held-out fits
+    rng = np.random.default_rng(1)
+    scores, errors = [], []
+    for k, face in enumerate(test_faces):
+        cases = [(face.image, face.points), (mirror(face).image, mirror(face).points)]
+        if k % 5 == 0:
+            cases.append(hard_case(face.image, face.points, HARD_CASES[(k // 5) % len(HARD_CASES)], rng))
+        for img, pts in cases:
+            fits = asm.fit_faces(img, split_model)
+            scores.append(fits[0].expected_nme if fits else np.inf)
+            errors.append(nme(fits[0].points, pts, split_model.layout.pupils) if fits else np.inf)
+    scores, errors = np.array(scores), np.array(errors)
+    assert spearmanr(scores, errors).statistic >= 0.6
+    bad = errors > 1.5 * np.median(errors)
+    flagged = scores >= np.quantile(scores, 0.9)
+    assert bad.sum() >= 2 and (bad & flagged).sum() >= 0.8 * bad.sum(), (errors[bad], scores[bad])
+
+
+def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path, capsys):
+    import csv
+    import shutil
+
+    import cv2
+
+    from facetex.cli import main
+    from facetex.imageio import read_image, write_image
+
+    photos = tmp_path / "photos"
+    photos.mkdir()
+    for p in sorted(london.glob("*_03.jpg"))[:3]:
+        shutil.copy(p, photos)  # photographs only: no templates
+    blurred = cv2.GaussianBlur(read_image(sorted(london.glob("*_03.jpg"))[3]), (0, 0), 20)
+    write_image(photos / "blurred.png", blurred)
+    out = tmp_path / "tems"
+    code = main(["delineate", str(photos), "-o", str(out), "--show", "--flag", "0.06", "-q"])
+    printed = capsys.readouterr().out
+    assert code == 0
+    rows = {r["image"]: r for r in csv.DictReader(open(out / "delineation.csv"))}
+    assert set(rows) == {p.name for p in photos.iterdir()}
+    worst = max(rows, key=lambda n: float(rows[n]["expected_nme"]))
+    assert worst == "blurred.png" and rows[worst]["flagged"] == "yes"
+    assert "blurred.tem" in printed and "faces to check by hand" in printed
+    # the overlay marks the worst-scored points in yellow
+    overlay = read_image(out / "blurred_overlay.png")
+    i = int(rows["blurred.png"]["worst_points"].split(";")[0])
+    from facetex.template import read_tem
+
+    x, y = np.rint(read_tem(out / "blurred.tem").points[i]).astype(int)
+    patch = overlay[y - 12:y + 13, x - 12:x + 13]  # a yellow ring around the point
+    assert ((patch[..., 0] > 0.8) & (patch[..., 1] > 0.8) & (patch[..., 2] < 0.4)).any()
+    # a second run on one image keeps the other rows
+    assert main(["delineate", str(photos / "blurred.png"), "-o", str(out), "--overwrite", "-q"]) == 0
+    assert len(list(csv.DictReader(open(out / "delineation.csv")))) == 4
+
+
+def test_several_faces_in_one_photograph_and_none(london, tmp_path, capsys):
+    from facetex.cli import main
+    from facetex.face import read_face
+    from facetex.geometry import resize
+    from facetex.imageio import write_image
+    from facetex.template import read_tem
+
+    a, b = (resize(read_face(p, load=True), 0.5) for p in sorted(london.glob("*_03.jpg"))[:2])
+    pair = np.concatenate([a.image, b.image], axis=1)
+    write_image(tmp_path / "two.jpg", pair)
+    code = main(["delineate", str(tmp_path / "two.jpg"), "-o", str(tmp_path / "all"), "--faces", "all", "-q"])
+    assert code == 0
+    tems = sorted((tmp_path / "all").glob("two_*.tem"))
+    assert [t.name for t in tems] == ["two_1.tem", "two_2.tem"]
+    w = a.size[1]
+    found = sorted(read_tem(t).points.mean(axis=0)[0] for t in tems)
+    assert found[0] < w < found[1]  # one on each face
+    for t, truth in zip(sorted(tems, key=lambda t: read_tem(t).points.mean(axis=0)[0]),
+                        (a.points, b.points + [w, 0])):
+        err = np.hypot(*(read_tem(t).points - truth).T).mean()
+        ipd = np.hypot(*(truth[1] - truth[0]))
+        assert err / ipd < 0.12
+    assert main(["delineate", str(tmp_path / "two.jpg"), "-o", str(tmp_path / "one"), "-q"]) == 0
+    assert [p.name for p in (tmp_path / "one").glob("*.tem")] == ["two.tem"]
+    # no face: one clear line, exit 1
+    write_image(tmp_path / "wall.png", np.full((300, 400, 3), 0.7, np.float32))
+    capsys.readouterr()
+    code = main(["delineate", str(tmp_path / "wall.png"), "-o", str(tmp_path / "none")])
+    err = capsys.readouterr().err
+    assert code == 1 and "wall.png: no face found" in err and "Traceback" not in err
+    # a face cut by the image border does not crash
+    half = read_face(sorted(london.glob("*_03.jpg"))[4], load=True)
+    x_cut = int(np.percentile(half.points[:, 0], 30))
+    write_image(tmp_path / "cut.jpg", half.image[:, x_cut:])
+    code = main(["delineate", str(tmp_path / "cut.jpg"), "-o", str(tmp_path / "cut"), "-q"])
+    assert code in (0, 1)
+    if code == 0:
+        assert read_tem(tmp_path / "cut" / "cut.tem").n_points == 189
+
+
+def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_path, capsys):
+    """A layout file with its own point count (a subset of FRL-189): train on it, delineate with it."""
+    import json
+
+    from asm.evaluate import nme
+    from facetex.cli import main
+    from facetex.layout import load_layout
+    from facetex.template import read_tem
+
+    full = load_layout("frl_189")
+    rng = np.random.default_rng(0)
+    # as a lab would choose them: the pupils' pair, 18 more left/right pairs and 2 midline points
+    pairs = [tuple(p) for p in full.mirror_pairs if set(p) != set(full.pupils)]
+    paired = {i for p in full.mirror_pairs for i in p}
+    chosen = [pairs[i] for i in rng.choice(len(pairs), 18, replace=False)]
+    midline = [i for i in range(full.n_points) if i not in paired][:2]
+    keep = sorted(set(full.pupils) | {i for p in chosen for i in p} | set(midline))
+    assert len(keep) == 40
+    index = {p: k for k, p in enumerate(keep)}
+    lines = [{"closed": False, "points": [index[i] for i in ln.indices if i in index]} for ln in full.lines]
+    layout = {"name": "lab40", "n_points": len(keep), "parent": "frl_189", "parent_points": keep,
+              "pupils": [index[full.pupils[0]], index[full.pupils[1]]],
+              "lines": [ln for ln in lines if len(ln["points"]) >= 2],
+              "mirror_pairs": [[index[a], index[b]] for a, b in full.mirror_pairs if a in index and b in index],
+              "regions": {}, "masks": {}, "not_face": []}
+    (tmp_path / "lab40.json").write_text(json.dumps(layout))
+    faces = sorted(london.glob("*_03.jpg"))
+    train, test = faces[:16], faces[16:18]
+    code = main(["train-asm", *map(str, train), "--layout", str(tmp_path / "lab40.json"), "-o",
+                 str(tmp_path / "lab40.npz"), "-q"])
+    assert code == 0, capsys.readouterr().err
+    code = main(["delineate", *map(str, test), "--model", str(tmp_path / "lab40.npz"), "-o", str(tmp_path / "out"),
+                 "-q"])
+    assert code == 0
+    for p in test:
+        got = read_tem(tmp_path / "out" / f"{p.stem}.tem")
+        assert got.n_points == len(keep)
+        truth = read_tem(p.with_suffix(".tem")).points[keep]
+        assert nme(got.points, truth, tuple(layout["pupils"])) < 0.08

@@ -1,0 +1,190 @@
+"""Fit quality: how far off a delineation probably is, per face and per point, without the truth.
+
+After a search converges, the finest level's regressors are asked once more
+where every point should go. A point they would still move is one they do
+not recognise: its *residual move* (in inter-pupil distances) is the
+per-point score. The face's *expected NME* comes from a small ridge
+regression, learned during training from held-out fits (:func:`calibrate`):
+faces fitted by models that did not see them, including deliberately hard
+versions (rotated, blurred, half-occluded, small), so the score is honest
+about the cases that go wrong. Its inputs (:data:`FEATURES`):
+
+- the median and 90th percentile of the per-point residual moves (log);
+- the shape's distance from the mean shape, mean ``b_i^2 / lambda_i`` (log);
+- the face's inter-pupil distance in image pixels (log): small faces are harder;
+- the finest canonical image's gradient energy relative to its contrast (blur);
+- whether the detector's box was confirmed by two eyes.
+
+Points are ``(x, y)`` pixels, origin top-left.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import cv2
+import numpy as np
+
+FEATURES = ("log_move_median", "log_move_p90", "log_shape_distance", "log_ipd_px", "sharpness", "unconfirmed")
+
+
+@dataclass
+class Fit:
+    """One delineated face: its points, per-point scores and the expected NME of the whole fit."""
+
+    points: np.ndarray          # (n, 2) x, y pixels
+    point_scores: np.ndarray    # (n,) residual move per point, in inter-pupil distances
+    features: np.ndarray        # (len(FEATURES),)
+    expected_nme: float = math.nan
+    detection: object = None
+
+    def worst(self, k: int = 10) -> np.ndarray:
+        """Indices of the ``k`` points with the highest scores, worst first."""
+        return np.argsort(-self.point_scores)[:k]
+
+
+def diagnose(model, pyramid, pose, b: np.ndarray, points: np.ndarray, confirmed: bool) -> tuple[np.ndarray, np.ndarray]:
+    """``(point scores (n,), face features (len(FEATURES),))`` of a converged search."""
+    from .frame import canonical_image, to_canonical
+    from .search import suggest
+
+    scale, centre, size = model.frame(0)
+    canon = canonical_image(pyramid, pose, scale, size, centre)
+    pts_c = to_canonical(model.shape.shape(b), scale, centre)
+    sugg, _ = suggest(model, 0, canon, pts_c)
+    per_point = np.hypot(*(sugg - pts_c).T) / model.settings.ipd
+    i, j = model.layout.pupils
+    ipd_px = float(np.hypot(*(points[j] - points[i])))
+    var = np.maximum(model.shape.variances, 1e-12)
+    distance = float(np.mean(b ** 2 / var)) if len(b) else 0.0
+    g = canon.astype(np.float32)
+    gx, gy = cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1)
+    sharp = float(np.mean(np.hypot(gx, gy)) / (g.std() + 1e-6))
+    feats = np.array([math.log(np.median(per_point) + 1e-4), math.log(np.percentile(per_point, 90) + 1e-4),
+                      math.log(distance + 1e-3), math.log(max(ipd_px, 1.0)), sharp, 0.0 if confirmed else 1.0])
+    return per_point, feats
+
+
+@dataclass
+class QualityModel:
+    """``log(expected NME) = intercept + coef @ standardised features``."""
+
+    mean: np.ndarray
+    scale: np.ndarray
+    coef: np.ndarray
+    intercept: float
+
+    def expected_nme(self, features: np.ndarray) -> float:
+        z = (np.asarray(features, float) - self.mean) / self.scale
+        return float(math.exp(self.intercept + z @ self.coef))
+
+    def to_arrays(self) -> dict:
+        return {"quality_mean": self.mean, "quality_scale": self.scale, "quality_coef": self.coef,
+                "quality_intercept": np.array(self.intercept)}
+
+    @classmethod
+    def from_arrays(cls, a) -> "QualityModel | None":
+        if "quality_coef" not in a:
+            return None
+        q = cls(np.asarray(a["quality_mean"], float), np.asarray(a["quality_scale"], float),
+                np.asarray(a["quality_coef"], float), float(a["quality_intercept"]))
+        if not (q.mean.shape == q.scale.shape == q.coef.shape == (len(FEATURES),)):
+            raise ValueError("quality model sizes do not match")
+        return q
+
+    @classmethod
+    def fit(cls, features: np.ndarray, nmes: np.ndarray, ridge: float = 1.0) -> "QualityModel":
+        X = np.asarray(features, float)
+        y = np.log(np.maximum(np.asarray(nmes, float), 1e-4))
+        mean, scale = X.mean(axis=0), X.std(axis=0) + 1e-9
+        Z = (X - mean) / scale
+        coef = np.linalg.solve(Z.T @ Z + ridge * np.eye(Z.shape[1]), Z.T @ (y - y.mean()))
+        return cls(mean, scale, coef, float(y.mean()))
+
+
+# ---------------------------------------------------------------- hard cases
+
+HARD_CASES = ("rotated", "blurred", "occluded", "small")
+
+
+def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tuple[np.ndarray, np.ndarray]:
+    """A deliberately hard version of a delineated face: ``(image, points)``, points moved to match.
+
+    ``rotated``: 30 degrees about the face's centre; ``blurred``: a Gaussian
+    of 4 % of the face box's diagonal; ``occluded``: a grey block over one half of the face (left, right or
+    lower, by ``rng``); ``small``: scaled to a quarter of its size.
+    """
+    rng = rng or np.random.default_rng(0)
+    img = np.asarray(image, np.float32)
+    pts = np.asarray(points, float)
+    h, w = img.shape[:2]
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    c = (lo + hi) / 2
+    if kind == "rotated":
+        angle = 30.0 * (1 if rng.uniform() < 0.5 else -1)
+        M = cv2.getRotationMatrix2D((float(c[0]), float(c[1])), angle, 1.0)
+        out = cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        return out, pts @ M[:, :2].T + M[:, 2]
+    if kind == "blurred":
+        sigma = 0.04 * float(np.hypot(*(hi - lo)))
+        return cv2.GaussianBlur(img, (0, 0), sigma), pts
+    if kind == "occluded":
+        out = img.copy()
+        side = rng.integers(3)
+        x0, y0, x1, y1 = (int(v) for v in (lo[0], lo[1], hi[0], hi[1]))
+        xm, ym = int(c[0]), int(c[1])
+        box = [(x0, y0, xm, y1), (xm, y0, x1, y1), (x0, ym, x1, y1)][side]
+        out[max(box[1], 0):max(box[3], 0), max(box[0], 0):max(box[2], 0)] = 0.5
+        return out, pts
+    if kind == "small":
+        out = cv2.resize(img, (max(1, w // 4), max(1, h // 4)), interpolation=cv2.INTER_AREA)
+        return out, (pts + 0.5) / 4 - 0.5
+    raise ValueError(f"unknown hard case {kind!r} (use {', '.join(HARD_CASES)})")
+
+
+def calibrate(faces, layout, settings, workers=None, progress=False, folds: int = 2) -> QualityModel:
+    """Learn the :class:`QualityModel` from held-out fits.
+
+    The faces are split into ``folds``; a model trained on the others (with
+    half the training perturbations, to keep training quick) fits every face
+    of a fold: two in three as they are, one in three as a hard case (cycling
+    through :data:`HARD_CASES`); the features of those fits and their true
+    NME train the regression.
+    """
+    import dataclasses
+
+    from facetex.parallel import imap
+    from facetex.progress import track
+
+    from . import fit_faces
+    from .evaluate import nme
+    from .train import train
+
+    faces = list(faces)
+    quiet = dataclasses.replace(settings, quality_folds=0, perturbations=max(2, settings.perturbations // 2))
+    jobs = []
+    for k in range(folds):
+        held = [f for i, f in enumerate(faces) if i % folds == k]
+        rest = [f for i, f in enumerate(faces) if i % folds != k]
+        if len(rest) < 3 or not held:
+            continue
+        part = train(rest, layout=layout, settings=quiet, workers=workers)
+        for f in held:
+            n = len(jobs)
+            jobs.append((part, f, HARD_CASES[(n // 3) % len(HARD_CASES)] if n % 3 == 2 else None, n))
+
+    def one(job):
+        part, face, kind, seed = job
+        img, pts = face.pixels(), face.points
+        if kind:
+            img, pts = hard_case(img, pts, kind, np.random.default_rng(seed))
+        fits = fit_faces(img, part, "largest")
+        return (fits[0].features, nme(fits[0].points, pts, layout.pupils)) if fits else None
+
+    rows = [r for r in track(imap(one, jobs, workers), len(jobs), "quality", progress) if r]
+    if len(rows) < 8:
+        raise ValueError("too few held-out fits to learn the fit-quality score")
+    X = np.array([r[0] for r in rows])
+    y = np.array([r[1] for r in rows])
+    return QualityModel.fit(X, y)
