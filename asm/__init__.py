@@ -59,6 +59,8 @@ def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarr
 
 
 FACES = ("largest", "all")
+#: With ``faces="largest"``, faces this large (fraction of the short side) are looked for first.
+QUICK_MIN_FACE = 0.25
 
 
 def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "largest",
@@ -85,8 +87,11 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     if pupils is not None:
         starts = [(pose_from_pupils(model, pupils), True, None)]
     else:
+        dets = []
+        if faces == "largest":  # a portrait's face is big: look for big faces first (8x faster)
+            dets = [d for d in detect_faces(image, min_face=QUICK_MIN_FACE, rotations=()) if d.confirmed]
         kept = []
-        for d in detect_faces(image):  # largest (confirmed) first
+        for d in dets or detect_faces(image):  # largest (confirmed) first
             if all(np.hypot(*(d.centre - k.centre)) > 0.5 * max(d.width, k.width) for k in kept):
                 kept.append(d)
         if faces == "largest":
@@ -96,7 +101,7 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     for pose, confirmed, det in starts:
         state: dict = {}
         points, _ = search(model, image, pose, pyramid=pyr, state=state)
-        scores, feats = diagnose(model, pyr, state["pose"], state["b"], points, confirmed)
+        scores, feats = diagnose(model, state, points, confirmed)
         fit = Fit(points, scores, feats, detection=det)
         if model.quality is not None:
             fit.expected_nme = model.quality.expected_nme(feats)

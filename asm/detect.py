@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-DETECT_SIZE = 480
+DETECT_SIZE = 360
 ROTATIONS = (25.0, -25.0)
 _LOCAL = threading.local()  # one set of cascades per thread: detection runs in worker threads
 
@@ -84,16 +84,26 @@ def _eye_roll(grey: np.ndarray, box) -> float | None:
     return math.atan2(dy, dx)
 
 
-def detect_faces(image: np.ndarray) -> list[Detection]:
-    """Faces in ``image`` (RGB float [0, 1], or uint8/grey), largest first (see :class:`Detection`)."""
-    grey = _to_grey_u8(image)
-    k = min(1.0, DETECT_SIZE / max(grey.shape))
-    small = cv2.resize(grey, None, fx=k, fy=k, interpolation=cv2.INTER_AREA) if k < 1 else grey
-    small = cv2.equalizeHist(small)
-    min_size = max(24, int(0.08 * min(small.shape)))
+#: The smallest face looked for, as a fraction of the reduced image's short side.
+MIN_FACE = 0.08
+
+
+def detect_faces(image: np.ndarray, min_face: float = MIN_FACE, rotations=ROTATIONS) -> list[Detection]:
+    """Faces in ``image`` (RGB float [0, 1], or uint8/grey), largest first (see :class:`Detection`).
+
+    ``min_face``: the smallest face looked for (fraction of the short side; the
+    cascade's time grows quickly as it falls: 0.25 takes 5 ms, 0.08 40 ms at
+    360 px). ``rotations``: the rolls also tried when no upright face is confirmed.
+    """
+    img = np.asarray(image)
+    k = min(1.0, DETECT_SIZE / max(img.shape[:2]))
+    if k < 1:  # reduce first: converting the full-size image cost more than the detection
+        img = cv2.resize(img, None, fx=k, fy=k, interpolation=cv2.INTER_AREA)
+    small = cv2.equalizeHist(_to_grey_u8(img))
+    min_size = max(24, int(min_face * min(small.shape)))
     h, w = small.shape
     found: list[Detection] = []
-    for deg in (0.0,) + ROTATIONS:
+    for deg in (0.0,) + tuple(rotations):
         if deg == 0.0:
             rotated, R = small, None
         else:

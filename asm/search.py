@@ -82,7 +82,8 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
            levels: range | None = None, state: dict | None = None) -> tuple[np.ndarray, float]:
     """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost.
 
-    ``state``, if given, receives the final shape parameters ``b`` and ``pose``.
+    ``state``, if given, receives the final shape parameters ``b`` and ``pose``, and the last
+    iteration's canonical image, suggested points and fitted points (canonical pixels).
     """
     pyr = grey_pyramid(image) if pyramid is None else pyramid
     b = np.zeros(model.shape.n_modes)
@@ -97,10 +98,15 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
             sugg_c, cost = suggest(model, level, canon, pts_c)
             moved = np.hypot(*(sugg_c - pts_c).T)
             target = align.apply(pose, from_canonical(sugg_c, scale, centre))
+            frame_pose = pose
             b, pose = model.shape.fit(target, b=b)
             mean_cost = float(cost.mean())
             if np.mean(moved <= 1.0) >= 0.9:
                 break
-    if state is not None:
-        state.update(b=b, pose=pose)
+    if state is not None:  # the last iteration's view, for the fit-quality score
+        scale, centre, _ = model.frame(level)
+        final_c = to_canonical(align.apply(align.invert(frame_pose), align.apply(pose, model.shape.shape(b))),
+                               scale, centre)
+        state.update(b=b, pose=pose, canon=canon, suggested=sugg_c, final=final_c,
+                     ipd=model.settings.ipd / 2 ** level)
     return align.apply(pose, model.shape.shape(b)), mean_cost

@@ -52,6 +52,19 @@ def main() -> None:
                      f"{1000 * statistics.median(times):.0f}", f"{train_s:.1f}", f"{size_mb:.2f}"))
         regions = "  ".join(f"{k} {v:.4f}" for k, v in rep.per_region.items())
         print(f"{appearance}: per region {regions}")
+        lay = model.layout
+        inner = sorted({i for k, v in lay.regions.items() if k != "outline" for i in v})
+        key = []
+        for i in test:  # the pupils and the mouth's leftmost and rightmost points (its corners)
+            mouth = np.asarray(lay.regions["mouth"])
+            xs = faces[i].points[mouth, 0]
+            key.append([*lay.pupils, int(mouth[xs.argmin()]), int(mouth[xs.argmax()])])
+        sub = {"all points": None, f"{len(inner)} inner-face points (not the outline)": inner}
+        for name, idx in sub.items():
+            e = [nme(preds[i], faces[i].points, lay.pupils, idx) for i in test]
+            print(f"  {appearance}: {name}: NME {np.mean(e):.4f}")
+        e = [nme(preds[i], faces[i].points, lay.pupils, k) for i, k in zip(test, key)]
+        print(f"  {appearance}: pupils + mouth corners: NME {np.mean(e):.4f}")
         if appearance == "hog":
             robust = robustness(model, [faces[i] for i in test])
     print()
