@@ -101,7 +101,7 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     for pose, confirmed, det in starts:
         state: dict = {}
         points, _ = search(model, image, pose, pyramid=pyr, state=state)
-        scores, feats = diagnose(model, state, points, confirmed)
+        scores, feats = diagnose(model, pyr, state, points, confirmed)
         fit = Fit(points, scores, feats, detection=det)
         if model.quality is not None:
             fit.expected_nme = model.quality.expected_nme(feats)

@@ -82,9 +82,11 @@ class RegressionModel:
     weights: np.ndarray
     cell: float
 
-    def displacements(self, canon: np.ndarray, points: np.ndarray) -> np.ndarray:
-        d = describe(orientation_channels(canon, self.cell), points, self.cell)
-        return np.einsum("nd,ndk->nk", d, self.weights)
+    def displacements(self, canon: np.ndarray, points: np.ndarray, channels: np.ndarray | None = None) -> np.ndarray:
+        """Predicted moves ``(n, 2)`` of ``points`` in the canonical image ``canon`` (or its precomputed
+        :func:`orientation_channels`)."""
+        channels = orientation_channels(canon, self.cell) if channels is None else channels
+        return np.einsum("nd,ndk->nk", describe(channels, points, self.cell), self.weights)
 
 
 def fit_regression(descriptors: np.ndarray, displacements: np.ndarray, cell: float,

@@ -45,7 +45,7 @@ class Settings:
     half: int = 4
     search: int = 6
     search_2d: int = 3
-    iterations: tuple = (2, 2, 1)  # per level, coarsest first
+    iterations: tuple = (2, 1, 1)  # per level, coarsest first
     variance_kept: float = VARIANCE_KEPT
     limit: float = LIMIT
     mirror: bool = True
@@ -53,6 +53,8 @@ class Settings:
     perturbations: int = 6
     ridge: float = 1.0
     quality_folds: int = 2  # held-out folds for learning the fit-quality score (0: none)
+    refine: int = 1  # iterations of the cascade's last stage, at the finest level (hog; 0: none)
+    refine_spread: float = 0.2  # that stage's training perturbations, relative to the others'
 
     def to_dict(self) -> dict:
         d = dict(self.__dict__)
@@ -95,6 +97,7 @@ class ASMModel:
     init_offset: np.ndarray
     training: dict = field(default_factory=dict)
     quality: object = None  # asm.quality.QualityModel: the expected NME of a fit, or None
+    refiner: object = None  # RegressionModel of the cascade's last stage (finest frame), or None
 
     def level_scale(self, level: int) -> float:
         """Canonical pixels per model unit at ``level`` (0 = finest)."""
@@ -126,6 +129,9 @@ class ASMModel:
         arrays.update(self.shape.to_arrays())
         if self.quality is not None:
             arrays.update(self.quality.to_arrays())
+        if self.refiner is not None:
+            arrays.update({"rf_weights": self.refiner.weights.astype(np.float16),
+                           "rf_cell": np.array(self.refiner.cell)})
         for k, p in enumerate(self.profiles):
             if isinstance(p, RegressionModel):
                 arrays.update({f"r{k}_weights": p.weights.astype(np.float16), f"r{k}_cell": np.array(p.cell)})
@@ -184,4 +190,6 @@ class ASMModel:
 
         return cls(layout=layout, shape=shape, profiles=profiles, settings=settings,
                    init_scale=float(a["init_scale"]), init_offset=offset, training=json.loads(str(a["training"])),
-                   quality=QualityModel.from_arrays(a))
+                   quality=QualityModel.from_arrays(a),
+                   refiner=RegressionModel(a["rf_weights"].astype(np.float32), float(a["rf_cell"]))
+                   if "rf_weights" in a else None)

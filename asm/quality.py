@@ -1,9 +1,8 @@
 """Fit quality: how far off a delineation probably is, per face and per point, without the truth.
 
-At the search's last iteration the finest level's regressors suggest where
-every point should go, and the shape model's constrained fit places it. A
-point whose suggestion the fit does not follow is one the regressors and the
-shape disagree on: that *residual* (in inter-pupil distances) is the
+After a search converges, the finest level's regressors are asked once more
+where every point should go. A point they would still move is one they do
+not recognise: its *residual move* (in inter-pupil distances) is the
 per-point score. The face's *expected NME* comes from a small ridge
 regression, learned during training from held-out fits (:func:`calibrate`):
 faces fitted by models that did not see them, including deliberately hard
@@ -45,20 +44,35 @@ class Fit:
         return np.argsort(-self.point_scores)[:k]
 
 
-def diagnose(model, state: dict, points: np.ndarray, confirmed: bool) -> tuple[np.ndarray, np.ndarray]:
+def diagnose(model, pyramid, state: dict, points: np.ndarray, confirmed: bool) -> tuple[np.ndarray, np.ndarray]:
     """``(point scores (n,), face features (len(FEATURES),))`` of a converged search.
 
-    ``state`` is what :func:`asm.search.search` recorded of its last
-    iteration: the regressors' suggested points and the constrained fit, in
-    canonical pixels; a point's score is the distance between the two.
+    ``state`` is what :func:`asm.search.search` recorded (the final shape
+    parameters and pose, the last frame); the finest level's regressors are
+    asked once more, at the converged points, where each point should go.
     """
-    per_point = np.hypot(*(state["suggested"] - state["final"]).T) / state["ipd"]
-    b = state["b"]
+    from facetex import alignment as align
+
+    from .frame import canonical_image, to_canonical
+    from .search import suggest
+
+    b, pose = state["b"], state["pose"]
+    scale, centre, size = model.frame(0)
+    if state.get("level") == 0 and "channels" in state:
+        # The last iteration's frame, a fraction of a pixel from the final pose: reuse its channels.
+        canon, channels = state["canon"], state["channels"]
+        pts_c = to_canonical(align.apply(align.invert(state["frame_pose"]), align.apply(pose, model.shape.shape(b))),
+                             scale, centre)
+    else:
+        canon, channels = canonical_image(pyramid, pose, scale, size, centre), None
+        pts_c = to_canonical(model.shape.shape(b), scale, centre)
+    sugg, _ = suggest(model, 0, canon, pts_c, channels=channels)
+    per_point = np.hypot(*(sugg - pts_c).T) / model.settings.ipd
     i, j = model.layout.pupils
     ipd_px = float(np.hypot(*(points[j] - points[i])))
     var = np.maximum(model.shape.variances, 1e-12)
     distance = float(np.mean(b ** 2 / var)) if len(b) else 0.0
-    g = np.asarray(state["canon"], np.float32)
+    g = np.asarray(canon, np.float32)
     gx, gy = cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1)
     sharp = float(np.mean(np.hypot(gx, gy)) / (g.std() + 1e-6))
     feats = np.array([math.log(np.median(per_point) + 1e-4), math.log(np.percentile(per_point, 90) + 1e-4),

@@ -26,7 +26,7 @@ import numpy as np
 from facetex import alignment as align
 
 from .appearance import normals, profiles_1d, profiles_2d
-from .descriptors import RegressionModel
+from .descriptors import RegressionModel, orientation_channels
 from .frame import canonical_image, from_canonical, grey_pyramid, to_canonical
 from .model import ASMModel
 
@@ -46,16 +46,24 @@ def pose_from_pupils(model: ASMModel, pupils: np.ndarray):
     return align.similarity_fit(model.shape.mean[[i, j]], np.asarray(pupils, dtype=np.float64))
 
 
-def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray,
+            regressor=None, channels=None, keep: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Best nearby position of every point in the canonical frame, and its cost.
 
     The cost is the Mahalanobis distance of the chosen profile (profile
     models) or the length of the predicted move (regression models).
+    ``regressor``: this one instead of the level's (the cascade's refining stage).
+    ``channels``: the canonical image's orientation channels, if already computed;
+    ``keep`` receives the ones used.
     """
-    prof = model.profiles[level]
+    prof = model.profiles[level] if regressor is None else regressor
     st = model.settings
     if isinstance(prof, RegressionModel):
-        move = prof.displacements(canon, points_c)
+        if channels is None:
+            channels = orientation_channels(canon, prof.cell)
+        if keep is not None:
+            keep.update(channels=channels, cell=prof.cell)
+        move = prof.displacements(canon, points_c, channels)
         length = np.hypot(move[:, 0], move[:, 1])
         cap = np.minimum(1.0, st.search / np.maximum(length, 1e-9))  # no wild jumps
         return points_c + move * cap[:, None], length
@@ -83,30 +91,30 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
     """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost.
 
     ``state``, if given, receives the final shape parameters ``b`` and ``pose``, and the last
-    iteration's canonical image, suggested points and fitted points (canonical pixels).
+    iteration's ``level``, canonical image ``canon``, its ``frame_pose`` and orientation ``channels``.
     """
     pyr = grey_pyramid(image) if pyramid is None else pyramid
     b = np.zeros(model.shape.n_modes)
     levels = range(model.settings.levels - 1, -1, -1) if levels is None else levels
     mean_cost = float("inf")
-    for level in levels:
+    stages = [(level, model.settings.iterations[model.settings.levels - 1 - level], None) for level in levels]
+    if model.refiner is not None and model.settings.refine and 0 in levels:
+        stages.append((0, model.settings.refine, model.refiner))  # the cascade's last stage
+    for level, iterations, regressor in stages:
         scale, centre, size = model.frame(level)
-        for _ in range(model.settings.iterations[model.settings.levels - 1 - level]):
+        for _ in range(iterations):
             x_model = model.shape.shape(b)
             canon = canonical_image(pyr, pose, scale, size, centre)
             pts_c = to_canonical(x_model, scale, centre)
-            sugg_c, cost = suggest(model, level, canon, pts_c)
+            seen: dict = {}
+            sugg_c, cost = suggest(model, level, canon, pts_c, regressor, keep=seen)
             moved = np.hypot(*(sugg_c - pts_c).T)
             target = align.apply(pose, from_canonical(sugg_c, scale, centre))
             frame_pose = pose
             b, pose = model.shape.fit(target, b=b)
             mean_cost = float(cost.mean())
-            if np.mean(moved <= 1.0) >= 0.9:
+            if regressor is None and np.mean(moved <= 1.0) >= 0.9:
                 break
-    if state is not None:  # the last iteration's view, for the fit-quality score
-        scale, centre, _ = model.frame(level)
-        final_c = to_canonical(align.apply(align.invert(frame_pose), align.apply(pose, model.shape.shape(b))),
-                               scale, centre)
-        state.update(b=b, pose=pose, canon=canon, suggested=sugg_c, final=final_c,
-                     ipd=model.settings.ipd / 2 ** level)
+    if state is not None:  # and the last iteration's frame, which the fit-quality score reuses
+        state.update(b=b, pose=pose, level=level, canon=canon, frame_pose=frame_pose, **seen)
     return align.apply(pose, model.shape.shape(b)), mean_cost

@@ -69,7 +69,7 @@ def main() -> None:
             robust = robustness(model, [faces[i] for i in test])
     print()
     table(rows, ("appearance", "mean NME", "max NME", "NME > 0.10", "ms / face", "train s (82)", "model MB"))
-    print("\ntargets: mean NME <= 0.056 (stretch 0.045), none > 0.10, <= 300 ms (stretch 150), "
+    print("\ntargets: all-point NME <= 0.036, inner-face NME <= 0.021, none > 0.10, <= 70 ms a face, "
           "train <= 60 s, model <= 5 MB")
     print("\nrobustness of the hog model on transformed test faces:")
     table(robust, ("variant", "mean NME", "max NME", "NME > 0.10", "ms / face"))

@@ -150,21 +150,32 @@ def _text_band(text: str, width: int, height: int, baseline: int, scale: float =
 
 def bar_chart(groups: Sequence[str], series: dict[str, Sequence[float]], *, title: str = "",
               ylabel: str = "", size: tuple[int, int] = (560, 900)) -> np.ndarray:
-    """A grouped bar chart as a float32 RGB image: one group per label, one bar per series."""
+    """A grouped bar chart as a float32 RGB image: one group per label, one bar per series.
+
+    Negative values hang below a zero line.
+    """
     h, w = size
     img = np.full((h, w, 3), 255, np.uint8)
     colours = [(70, 110, 200), (220, 120, 50), (90, 170, 90), (150, 80, 160)]
     left, right, top, bottom = 80, 20, 50, 90
     values = np.array([list(v) for v in series.values()], dtype=float)
-    vmax = max(float(values.max()), 1e-12) * 1.1
+    vmax = max(float(values.max()), 0.0) * 1.1
+    vmin = min(float(values.min()), 0.0) * 1.1
+    if vmax - vmin < 1e-12:
+        vmax = 1e-12
     font = cv2.FONT_HERSHEY_SIMPLEX
     cv2.putText(img, title, (left, 32), font, 0.65, (20, 20, 20), 2, cv2.LINE_AA)
-    y0, y1 = h - bottom, top
+    y_bottom, y_top = h - bottom, top
+
+    def y_of(v: float) -> int:
+        return int(round(y_bottom - (y_bottom - y_top) * (v - vmin) / (vmax - vmin)))
+
+    y0 = y_of(0.0)
     cv2.line(img, (left, y0), (w - right, y0), (0, 0, 0), 1)
-    cv2.line(img, (left, y0), (left, y1), (0, 0, 0), 1)
+    cv2.line(img, (left, y_bottom), (left, y_top), (0, 0, 0), 1)
     for k in range(5):  # y ticks
-        v = vmax * k / 4
-        y = int(y0 - (y0 - y1) * k / 4)
+        v = vmin + (vmax - vmin) * k / 4
+        y = y_of(v)
         cv2.line(img, (left - 4, y), (left, y), (0, 0, 0), 1)
         cv2.putText(img, f"{v:.4f}", (4, y + 4), font, 0.38, (40, 40, 40), 1, cv2.LINE_AA)
     n_groups, n_series = len(groups), len(series)
@@ -173,10 +184,10 @@ def bar_chart(groups: Sequence[str], series: dict[str, Sequence[float]], *, titl
     for g, label in enumerate(groups):
         for s in range(n_series):
             x = int(left + g * gw + gw * 0.1 + s * bw)
-            y = int(y0 - (y0 - y1) * values[s, g] / vmax)
-            cv2.rectangle(img, (x, y), (int(x + bw) - 2, y0), colours[s % len(colours)], -1)
+            cv2.rectangle(img, (x, y_of(values[s, g])), (int(x + bw) - 2, y0), colours[s % len(colours)], -1)
         (tw, _), _ = cv2.getTextSize(label, font, 0.4, 1)
-        cv2.putText(img, label, (int(left + g * gw + (gw - tw) / 2), y0 + 18), font, 0.4, (20, 20, 20), 1, cv2.LINE_AA)
+        cv2.putText(img, label, (int(left + g * gw + (gw - tw) / 2), y_bottom + 18), font, 0.4, (20, 20, 20), 1,
+                    cv2.LINE_AA)
     for s, name in enumerate(series):  # legend
         x = left + 10 + s * 260
         cv2.rectangle(img, (x, h - 40), (x + 18, h - 24), colours[s % len(colours)], -1)
