@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import math
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -334,18 +335,22 @@ def _write_delineation_table(path: Path, rows: list[dict], images: set[str]) -> 
     from .imageio import atomic_write_bytes
 
     columns = ["image", "face", "template", "expected_nme", "flagged", "worst_points"]
-    kept = []
-    if path.exists():
-        try:
-            with open(path, newline="") as fh:
-                kept = [r for r in csv.DictReader(fh) if r.get("image") not in images]
-        except (OSError, ValueError):
-            kept = []
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, columns, extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    w.writerows(kept + rows)
-    atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
+    with _TABLE_LOCK:  # a job's delineate items run side by side into one folder: read, merge, write as one
+        kept = []
+        if path.exists():
+            try:
+                with open(path, newline="") as fh:
+                    kept = [r for r in csv.DictReader(fh) if r.get("image") not in images]
+            except (OSError, ValueError):
+                kept = []
+        buf = io.StringIO()
+        w = csv.DictWriter(buf, columns, extrasaction="ignore", lineterminator="\n")
+        w.writeheader()
+        w.writerows(kept + rows)
+        atomic_write_bytes(path, buf.getvalue().encode("utf-8"))
+
+
+_TABLE_LOCK = threading.Lock()
 
 
 def cmd_eval_asm(args) -> int:
