@@ -139,6 +139,10 @@ def test_model_file_roundtrip_without_pickle(split_model, test_faces, tmp_path):
     a, b = asm.delineate(img, split_model).points, asm.delineate(img, again).points
     assert np.abs(a - b).max() < 0.05  # float16 storage of the regressors
     assert path.stat().st_size < 5e6
+    # the refining stage and the fit-quality score travel with the model
+    assert again.refiner is not None and again.refiner.weights.shape == split_model.refiner.weights.shape
+    fa, fb = asm.fit_faces(img, split_model)[0], asm.fit_faces(img, again)[0]
+    assert np.isfinite(fa.expected_nme) and abs(fa.expected_nme - fb.expected_nme) < 0.02 * fa.expected_nme
 
 
 def test_search_converges_from_a_displaced_start(split_model, test_faces):
@@ -349,3 +353,27 @@ def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_pat
         assert got.n_points == len(keep)
         truth = read_tem(p.with_suffix(".tem")).points[keep]
         assert nme(got.points, truth, tuple(layout["pupils"])) < 0.08
+
+
+def test_the_quality_regression_recovers_a_known_relation_and_hard_cases_move_points_consistently():
+    from asm.quality import FEATURES, HARD_CASES, QualityModel, hard_case
+
+    rng = np.random.default_rng(0)
+    X = rng.normal(size=(400, len(FEATURES)))
+    true = np.array([0.5, -0.2, 0.0, 0.3, 0.0, 0.1])
+    nmes = np.exp(-3.0 + X @ true)
+    q = QualityModel.fit(X, nmes, ridge=1e-6)
+    assert abs(q.expected_nme(X[0]) - nmes[0]) < 1e-6 * nmes[0] * 1e3
+    again = QualityModel.from_arrays(q.to_arrays())
+    assert again.expected_nme(X[1]) == pytest.approx(q.expected_nme(X[1]))
+    # each hard case keeps its points on the same image content (a dot stays under its point)
+    img = np.zeros((200, 240, 3), np.float32)
+    pts = np.array([[80.0, 90.0], [150.0, 120.0], [120.0, 60.0]])
+    for x, y in pts:
+        img[int(y) - 2:int(y) + 3, int(x) - 2:int(x) + 3] = 1.0
+    for kind in HARD_CASES:
+        out, moved = hard_case(img, pts, kind, np.random.default_rng(1))
+        if kind == "occluded":
+            continue  # the block may cover a dot; the points do not move
+        for x, y in moved:
+            assert out[int(round(y)), int(round(x))].mean() > (0.05 if kind == "blurred" else 0.4), kind
