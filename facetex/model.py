@@ -226,9 +226,10 @@ class FaceModel:
         covariate). ``mode="physical"``: the pattern's own size, the average
         difference between faces ``amount`` apart. ``mode="perceived"``
         (default): scaled so the model's predictor estimates a change of
-        ``amount``. A predictor regresses to the mean (for real faces 10 y
-        apart it estimates about r^2 x 10 y), so the perceived step is the
-        larger one; it is the one that makes a face *look* ``amount`` older.
+        ``amount``. A predictor regresses to the mean (it sees only part of
+        the average difference between faces ``amount`` apart; out of sample
+        about r^2 of it), so the perceived step is the larger one; it is the
+        one that makes a face *look* ``amount`` older to the predictor.
         """
         if covariate not in self.directions:
             raise FacetexError(f"the model has no {covariate!r} direction: run 'facetex model direction "
