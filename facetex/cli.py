@@ -744,10 +744,15 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("model", "statistical face model: PCA of shape, colour and wavelet-magnitude texture")
     msub = p.add_subparsers(dest="model_command", metavar="ACTION")
-    m = msub.add_parser("build", help="build a model of delineated faces",
-                        description="PCA of shape, colour and wavelet-magnitude texture in the mean-shape frame",
-                        epilog=EXAMPLES["model build"], formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+
+    def action(name, help_, description, epilog):
+        m = msub.add_parser(name, help=help_, description=description, epilog=epilog,
+                            formatter_class=argparse.RawDescriptionHelpFormatter)
+        _add_common(m)
+        return m
+
+    m = action("build", "build a model of delineated faces",
+               "PCA of shape, colour and wavelet-magnitude texture in the mean-shape frame", EXAMPLES["model build"])
     m.add_argument("faces", nargs="+", metavar="FACE", help="delineated face images, or folders of them")
     m.add_argument("-o", "--output", required=True, metavar="MODEL.npz",
                    help="the model; MODEL.vars.csv and MODEL.scores.csv are written beside it")
@@ -759,35 +764,29 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     m.add_argument("--workers", type=int, default=None, help="threads (default: all CPUs)")
     m.set_defaults(func=cmd_model_build)
-    m = msub.add_parser("project", help="scores of faces on a model (a CSV, in SD units)",
-                        description="project faces onto a model's shape, colour and texture components",
-                        epilog="examples:\n  facetex model project london.npz new_faces/ -o new_scores.csv",
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+    m = action("project", "scores of faces on a model (a CSV, in SD units)",
+               "project faces onto a model's shape, colour and texture components",
+               "examples:\n  facetex model project london.npz new_faces/ -o new_scores.csv")
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("faces", nargs="+", metavar="FACE")
     m.add_argument("-o", "--output", required=True, metavar="SCORES.csv")
     _add_layout(m)
     m.add_argument("--skip-bad", action="store_true", help="leave out unusable faces instead of stopping")
     m.set_defaults(func=cmd_model_project)
-    m = msub.add_parser("direction", help="predict a covariate from the model and store how faces change with it",
-                        description="cross-validated prediction of a covariate (r, MAE; AUC for two levels) per "
-                                    "part and combined, and the co-variation direction (Blanz & Vetter) stored in "
-                                    "the model", epilog="examples:\n  facetex model direction london.npz --covariate "
-                                    "face_age", formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+    m = action("direction", "predict a covariate from the model and store how faces change with it",
+               "cross-validated prediction of a covariate (r, MAE; AUC for two levels) per part and combined, and "
+               "the co-variation direction (Blanz & Vetter) stored in the model",
+               "examples:\n  facetex model direction london.npz --covariate face_age")
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("--covariate", required=True)
     m.add_argument("--repeats", type=int, default=20, help="repeats of the 5-fold CV (default 20)")
     m.set_defaults(func=cmd_model_direction)
-    m = msub.add_parser("render", help="the face at a point of model space",
-                        description="render a face from the model: mean shape-free image, colour change in Lab, "
-                                    "subbands rescaled to the texture model's magnitudes (eq. 8), warped into the "
-                                    "shape model's instance; values in SD, clamped to +-3",
-                        epilog="examples:\n  facetex model render london.npz -o mean.png\n"
-                               "  facetex model render london.npz --shape-pc 1=2 --texture-pc 1=-1.5 -o face.png",
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+    m = action("render", "the face at a point of model space",
+               "render a face from the model: mean shape-free image, colour change in Lab, subbands rescaled to "
+               "the texture model's magnitudes (eq. 8), warped into the shape model's instance; values in SD, "
+               "clamped to +-3",
+               "examples:\n  facetex model render london.npz -o mean.png\n"
+               "  facetex model render london.npz --shape-pc 1=2 --texture-pc 1=-1.5 -o face.png")
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("-o", "--output", required=True, metavar="OUT.png")
     for part in ("shape", "colour", "texture"):
@@ -795,22 +794,17 @@ def build_parser() -> argparse.ArgumentParser:
                        help=f"{part} component K (from 1) at SD standard deviations (repeatable)")
     m.add_argument("--no-clamp", action="store_true", help="do not limit values to +-3 SD")
     m.set_defaults(func=cmd_model_render)
-    m = msub.add_parser("modes", help="a sheet of each part's first modes at -2, 0, +2 SD and a scree plot",
-                        description="a contact sheet of the first modes of every part and a scree plot",
-                        epilog="examples:\n  facetex model modes london.npz -o modes.png --n 5",
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+    m = action("modes", "a sheet of each part's first modes at -2, 0, +2 SD and a scree plot",
+               "a contact sheet of the first modes of every part and a scree plot",
+               "examples:\n  facetex model modes london.npz -o modes.png --n 5")
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("-o", "--output", required=True, metavar="SHEET.png")
     m.add_argument("--n", type=int, default=5, help="modes per part (default 5)")
     m.add_argument("--sd", type=float, default=2.0, help="how far along each mode (default 2 SD)")
     m.set_defaults(func=cmd_model_modes)
-    m = msub.add_parser("sample", help="plausible new faces drawn from the model's distribution",
-                        description="render N faces whose scores are drawn from the model's normal distribution "
-                                    "(each component independent, clamped to +-3 SD)",
-                        epilog="examples:\n  facetex model sample london.npz -n 20 --seed 1 -o samples/",
-                        formatter_class=argparse.RawDescriptionHelpFormatter)
-    _add_common(m)
+    m = action("sample", "plausible new faces drawn from the model's distribution",
+               "render N faces whose scores are drawn from the model's normal distribution (each component "
+               "independent, clamped to +-3 SD)", "examples:\n  facetex model sample london.npz -n 20 --seed 1 -o samples/")
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("-n", type=int, required=True, help="how many faces")
     m.add_argument("--seed", type=int, default=0, help="random seed (default 0): the same seed, the same faces")
