@@ -8,6 +8,7 @@ traceback.
 from __future__ import annotations
 
 import argparse
+import functools
 import math
 import sys
 import threading
@@ -152,12 +153,9 @@ def cmd_transform(args) -> int:
             sep = ""
         if not sep or not covariate:
             raise FacetexError(f"--along wants COVARIATE=AMOUNT (e.g. face_age=+15), not {args.along!r}")
-        from .model import FaceModel
-
-        model = FaceModel.load(args.model)
         subject = read_face(args.subject, layout=args.layout)
         inputs = [Path(args.subject), Path(args.model)]
-        src, dst = model.direction_pair(covariate, check_amount("along", amount), args.along_mode)
+        src, dst = _direction_pair(args.model, covariate, check_amount("along", amount), args.along_mode)
     else:
         if not (args.source and args.destination):
             raise FacetexError("transform needs --from SRC and --to DST (two prototypes), or --model and --along")
@@ -170,6 +168,29 @@ def cmd_transform(args) -> int:
     write_face(out_img, result)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
+
+
+def _direction_pair(path, covariate: str, amount: float, mode: str):
+    """A model direction's rendered source and destination (:meth:`FaceModel.direction_pair`), made once
+    per process for the same model file and step: a job's transform items all share them."""
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:  # FaceModel.load says what is wrong, naming the file
+        from .model import FaceModel
+
+        return FaceModel.load(p).direction_pair(covariate, amount, mode)
+    return _direction_pair_cached(str(p.resolve()), st.st_size, st.st_mtime_ns, covariate, amount, mode)
+
+
+@functools.lru_cache(maxsize=4)
+def _direction_pair_cached(path: str, size: int, mtime_ns: int, covariate: str, amount: float, mode: str):
+    from .model import FaceModel
+
+    pair = FaceModel.load(path).direction_pair(covariate, amount, mode)
+    for face in pair:
+        face.image.setflags(write=False)  # shared by every item that uses it
+    return pair
 
 
 def cmd_texture_plot(args) -> int:
