@@ -21,15 +21,14 @@ import json
 import os
 import struct
 import tempfile
-import threading
 import zlib
-from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
 
 from .errors import FacetexError
+from .parallel import ThreadSetting
 
 #: Images above this many pixels are refused, from the header, before any
 #: decoding (a 1350 x 1350 photo is 1.8 MP). Raise it with the environment
@@ -225,7 +224,7 @@ def encode_image(image: np.ndarray, ext: str) -> bytes:
     ok, buf = cv2.imencode(ext, img8, params)
     if not ok:
         raise FacetexError(f"cannot encode image as {ext}")
-    info = getattr(_provenance, "info", None)
+    info = _provenance.get()
     if ext == ".png" and info is not None:
         return _with_text_chunk(buf.tobytes(), PROVENANCE_KEY, json.dumps(info, sort_keys=True, separators=(",", ":")))
     return buf.tobytes()
@@ -233,18 +232,12 @@ def encode_image(image: np.ndarray, ext: str) -> bytes:
 
 #: The PNG text-chunk keyword under which a job records how a stimulus was made.
 PROVENANCE_KEY = "facetex"
-_provenance = threading.local()
+_provenance = ThreadSetting(None)
 
 
-@contextmanager
 def provenance(info: dict):
     """Every PNG this thread encodes within the block carries ``info`` (JSON) as a ``facetex`` text chunk."""
-    before = getattr(_provenance, "info", None)
-    _provenance.info = info
-    try:
-        yield
-    finally:
-        _provenance.info = before
+    return _provenance.set(info)
 
 
 def _with_text_chunk(png: bytes, key: str, text: str) -> bytes:

@@ -19,10 +19,30 @@ T = TypeVar("T")
 R = TypeVar("R")
 
 
-_local = threading.local()
+class ThreadSetting:
+    """A value a thread sets for the length of a ``with`` block (``default`` elsewhere and in other threads)."""
+
+    def __init__(self, default=None):
+        self._local = threading.local()
+        self.default = default
+
+    def get(self):
+        return getattr(self._local, "value", self.default)
+
+    @contextmanager
+    def set(self, value):
+        before = self.get()
+        self._local.value = value
+        try:
+            yield
+        finally:
+            self._local.value = before
 
 
-@contextmanager
+_serial = ThreadSetting(False)
+_cluster = ThreadSetting(None)
+
+
 def serial():
     """Within this block (in this thread), :func:`imap` with no ``workers`` runs in the calling thread.
 
@@ -30,34 +50,23 @@ def serial():
     all cores): nested pools there only add thread switches (15 % of a textured
     transform's CPU time, measured).
     """
-    before = getattr(_local, "serial", False)
-    _local.serial = True
-    try:
-        yield
-    finally:
-        _local.serial = before
+    return _serial.set(True)
 
 
-@contextmanager
 def cluster(client):
     """Within this block (in this thread), reductions that can (averages) run as a map-reduce on the
     Dask ``client``'s cluster: see :func:`facetex.prototype.summed_members`."""
-    before = getattr(_local, "client", None)
-    _local.client = client
-    try:
-        yield
-    finally:
-        _local.client = before
+    return _cluster.set(client)
 
 
 def current_cluster():
     """The Dask client set by :func:`cluster` in this thread, or None."""
-    return getattr(_local, "client", None)
+    return _cluster.get()
 
 
 def default_workers() -> int:
     """Worker threads to use: the CPUs this process may run on (1 inside :func:`serial`)."""
-    if getattr(_local, "serial", False):
+    if _serial.get():
         return 1
     try:
         return max(1, len(os.sched_getaffinity(0)))
