@@ -317,7 +317,15 @@ def _delineate_one(path: Path, model, out: Path, args, pupils):
     from .imageio import atomic_write_files, read_bytes, read_image, write_image
     from .template import format_tem
 
+    def check(tem: Path) -> None:
+        if tem.exists() and not args.overwrite:
+            raise FacetexError(f"{tem} exists (pass --overwrite to replace it)", path)
+        if tem.resolve() == path.with_suffix(".tem").resolve() and not args.overwrite:
+            raise FacetexError("would overwrite the image's own template", path)
+
     try:
+        if args.faces == "largest":  # its name is known: refuse before the work, not after
+            check(out / f"{path.stem}.tem")
         image = read_image(path)
         fits = asm.fit_faces(image, model, args.faces, pupils)
         if not fits:
@@ -326,10 +334,7 @@ def _delineate_one(path: Path, model, out: Path, args, pupils):
         for k, fit in enumerate(fits, 1):
             stem = path.stem if args.faces == "largest" else f"{path.stem}_{k}"
             tem = out / f"{stem}.tem"
-            if tem.exists() and not args.overwrite:
-                raise FacetexError(f"{tem} exists (pass --overwrite to replace it)", path)
-            if tem.resolve() == path.with_suffix(".tem").resolve() and not args.overwrite:
-                raise FacetexError("would overwrite the image's own template", path)
+            check(tem)
             template = model.layout.template(fit.points)
             files = {tem: format_tem(template).encode("utf-8")}
             if args.copy_image:  # the photograph beside its new template: a face later steps can use
