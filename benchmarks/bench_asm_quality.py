@@ -49,22 +49,21 @@ def quality_table(model, faces, every_hard: bool = False, seed: int = 0) -> tupl
     rng = np.random.default_rng(seed)
     rows, scores, errors, kinds = [], [], [], []
     for face, kind in cases(faces, every_hard):
-        if True:
-            if kind == "mirrored":
-                m = mirror(face.loaded())
-                img, pts = m.image, m.points
-            else:
-                img, pts = face.pixels(), face.points
-            if kind not in ("as is", "mirrored"):
-                img, pts = hard_case(img, pts, kind, rng)
-            fits = asm.fit_faces(img, model)
-            if not fits:
-                scores.append(np.inf)
-                errors.append(np.inf)
-            else:
-                scores.append(fits[0].expected_nme)
-                errors.append(nme(fits[0].points, pts, model.layout.pupils))
-            kinds.append(kind)
+        if kind == "mirrored":
+            m = mirror(face.loaded())
+            img, pts = m.image, m.points
+        else:
+            img, pts = face.pixels(), face.points
+        if kind not in ("as is", "mirrored"):
+            img, pts = hard_case(img, pts, kind, rng)
+        fits = asm.fit_faces(img, model)
+        if not fits:
+            scores.append(np.inf)
+            errors.append(np.inf)
+        else:
+            scores.append(fits[0].expected_nme)
+            errors.append(nme(fits[0].points, pts, model.layout.pupils))
+        kinds.append(kind)
     scores, errors, kinds = np.array(scores), np.array(errors), np.array(kinds)
     from scipy.stats import spearmanr
 
