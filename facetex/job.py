@@ -263,10 +263,16 @@ def _resolve(value: str, base: Path, planned: dict, where: str, problems, *, fac
     return found
 
 
+def _made_by(value: str, planned: dict, suffix: str) -> list[Path]:
+    """The files ending in ``suffix`` that ``@step`` (or ``@step/NAME``) will write."""
+    ref, _, name = value[1:].partition("/")
+    return [q for q in planned.get(ref, []) if q.suffix.lower() == suffix and (not name or q.name == name)]
+
+
 def _model_file(value: str, base: Path, planned: dict, where: str, problems) -> list[Path]:
     """The face model named by ``value``: a ``.npz`` path, or ``@step`` for the one a step builds."""
     if value.startswith("@"):
-        return [q for q in planned.get(value[1:].split("/")[0], []) if q.suffix.lower() == ".npz"]
+        return _made_by(value, planned, ".npz")
     p = Path(value).expanduser()
     p = p if p.is_absolute() else base / p
     if not p.exists():
@@ -349,10 +355,7 @@ def _option_argv(verb: str, options: dict, base: Path, planned: dict, where: str
             continue
         if key in FILE_OPTIONS and isinstance(value, str) and value.startswith("@"):
             ref = value[1:].split("/")[0]
-            want = {"model": ".npz", "layout": ".json", "covariates": ".csv"}.get(key, "")
-            made = [q for q in planned.get(ref, []) if q.suffix.lower() == want]
-            if "/" in value:
-                made = [q for q in made if q.name == value.split("/", 1)[1]]
+            made = _made_by(value, planned, {"model": ".npz", "layout": ".json", "covariates": ".csv"}.get(key, ""))
             if ref in planned and len(made) != 1:
                 problems.add(where, f"{value} names {len(made)} files; {key} needs exactly one")
             if made:
