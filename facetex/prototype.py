@@ -7,7 +7,11 @@
    colours are averaged per pixel in float32 (eq. 3).
 3. Optionally (``texture=True``), the members' smoothed wavelet magnitudes are
    averaged in the same frame (eq. 7) and the blend's subbands rescaled to
-   them (eq. 8), restoring the texture that blending washes out.
+   them (eq. 8), restoring the texture that blending washes out. Each
+   member's magnitudes are analysed in its own image and carried into the
+   prototype shape by the same warp (:func:`facetex.texture.warped_magnitudes`):
+   measured after warping the pixels they would lose the fine detail that
+   interpolation blurs, and the prototype would read younger than its members.
 
 Streaming: members are read, warped and added to running sums one at a time
 (a few in parallel), so memory does not grow with the number of faces.
@@ -28,8 +32,9 @@ from .face import Face, check_compatible, resized, scale_points
 from .options import TextureOptions, WarpOptions
 from .parallel import imap
 from .progress import track
-from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
-from .warp import Mesh, densify
+from .texture import (SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal,
+                      warped_magnitudes)
+from .warp import Mesh, densify, remap
 from .wavelet import default_levels
 
 
@@ -164,13 +169,17 @@ class MemberFrame:
         """``(warped image, smoothed magnitudes or None)`` of one member, or ``(None, its FacetexError)``."""
         try:
             face = resized(face, self.size)
-            warped = self.mesh.warp(face.pixels()[:, :, :3], densify(face.points, self.lines, self.densify))
+            own = face.pixels()[:, :, :3]
+            mapx, mapy = self.mesh.maps(self.mesh.source_vertices(densify(face.points, self.lines, self.densify)))
         except FacetexError as exc:
             if not self.skip_bad:
                 raise
             return None, exc
-        sigmas = (smoothed_magnitudes(texture_signal(warped, self.channels), default_levels(self.size))
-                  if self.texture else None)
+        warped = remap(own, mapx, mapy)
+        sigmas = None
+        if self.texture:  # analysed in the member's own frame, then warped (see texture.warped_magnitudes)
+            own_sigmas = smoothed_magnitudes(texture_signal(own, self.channels), default_levels(self.size))
+            sigmas = warped_magnitudes(own_sigmas, mapx, mapy)
         return warped, sigmas
 
 

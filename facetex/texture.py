@@ -88,6 +88,85 @@ def smoothed_magnitudes(signal: np.ndarray, levels: int | None = None) -> Sigmas
     return wavelet.smoothed_magnitudes(wavelet.build(signal, levels))
 
 
+def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sigmas:
+    """Smoothed magnitudes analysed in an image's own frame, carried through a warp.
+
+    Parameters
+    ----------
+    sigmas : list of (sigma_x, sigma_y)
+        :func:`smoothed_magnitudes` of the unwarped image, finest level first
+        (each ``(h_k, w_k)`` or planar ``(c, h_k, w_k)``).
+    mapx, mapy : ndarray, shape (H, W), float32
+        The warp's full-resolution maps (:meth:`facetex.warp.Mesh.maps`): the
+        source position, ``(x, y)`` pixels, of every output pixel.
+
+    Returns
+    -------
+    list of (sigma_x, sigma_y)
+        The magnitudes in the warp's frame. Sample ``i`` of level ``k`` sits at
+        full-resolution pixel ``2**k * i`` (only the low-pass is subsampled, at
+        even indices), so level ``k`` is resampled at ``map[::2**k, ::2**k] / 2**k``.
+
+    Why: interpolating the *image* blurs its finest subbands by an amount that
+    depends on the sub-pixel offset (bilinear at half a pixel removes a third
+    of the finest level's magnitude), so magnitudes measured after a warp are
+    biased low, and differently for every warp. The magnitude fields are
+    smooth, so interpolating them instead loses nothing. The warp's local
+    stretch is not undone: a face drawn 10 % larger keeps its own level of
+    detail per level (a small effect for faces of similar size). Orientations
+    are not rotated either (faces are upright within a few degrees).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> sig = smoothed_magnitudes(np.random.default_rng(0).random((64, 64), dtype=np.float32), 2)
+    >>> gy, gx = np.mgrid[0:64, 0:64].astype(np.float32)
+    >>> moved = warped_magnitudes(sig, gx, gy)  # the identity warp
+    >>> bool(np.allclose(moved[1][0], sig[1][0]))
+    True
+    """
+    from .warp import remap
+
+    out = []
+    for k, pair in enumerate(sigmas):
+        f = 2 ** k
+        mx = np.ascontiguousarray(mapx[::f, ::f]) * np.float32(1 / f) if f > 1 else mapx
+        my = np.ascontiguousarray(mapy[::f, ::f]) * np.float32(1 / f) if f > 1 else mapy
+        out.append(tuple(_remap_field(s, mx, my, remap) for s in pair))
+    return out
+
+
+def magnitudes_through(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *, channels: str = "luminance",
+                       levels: int, margin: int = 48) -> Sigmas:
+    """The smoothed magnitudes of ``image`` in the frame of a warp, analysed in its own frame.
+
+    Only the part of ``image`` (float32 RGB ``(H, W, 3)``) that the maps
+    (:meth:`facetex.warp.Mesh.maps`, ``(x, y)`` source pixels) sample is
+    analysed, plus ``margin`` pixels for the filters' reach, on a box starting
+    at multiples of ``2**levels`` (so every level keeps the whole image's
+    samples); the result is carried by :func:`warped_magnitudes`.
+    """
+    h, w = image.shape[:2]
+    step = 2 ** levels
+    x0 = max(int(np.floor(mapx.min())) - margin, 0) // step * step
+    y0 = max(int(np.floor(mapy.min())) - margin, 0) // step * step
+    x1 = min(int(np.ceil(mapx.max())) + margin + 1, w)
+    y1 = min(int(np.ceil(mapy.max())) + margin + 1, h)
+    if x1 <= x0 or y1 <= y0:  # the maps sample only beyond the image: its nearest edge
+        x0, y0, x1, y1 = 0, 0, w, h
+    own = smoothed_magnitudes(texture_signal(image[y0:y1, x0:x1], channels), levels)
+    if x0 or y0:
+        mapx = mapx - np.float32(x0)
+        mapy = mapy - np.float32(y0)
+    return warped_magnitudes(own, mapx, mapy)
+
+
+def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray, remap) -> np.ndarray:
+    if s.ndim == 3:  # planar channels
+        return np.stack([_remap_field(p, mx, my, remap) for p in s])
+    return remap(s, mx, my)
+
+
 def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None = None,
               feather: float | None = None) -> np.ndarray:
     """A feathered mask of the face, float32 ``(h, w)`` in [0, 1].
@@ -175,11 +254,16 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
     return _with_signal(np.asarray(image, np.float32), start, signal, channels)
 
 
-#: Width (Gaussian sigma, in pixels of each level) over which the relative
-#: transform estimates the prototypes' texture ratio. A pixel-by-pixel ratio
-#: of two noisy magnitude maps is biased upwards (the mean of a ratio exceeds
-#: the ratio of the means): on London faces it overshot its target by 20 %;
-#: smoothed over 8 px it lands within 2 %.
+#: Width (Gaussian sigma, in full-resolution pixels: ``RATIO_SMOOTH / 2**k``
+#: at level ``k``) over which the relative transform estimates the
+#: prototypes' texture ratio. A pixel-by-pixel ratio of two noisy magnitude
+#: maps is biased upwards (the mean of a ratio exceeds the ratio of the
+#: means): on London faces it overshot its target by 20 %; smoothed over 8 px
+#: it lands within 2 %. The width is fixed in the image, not per level: at 8
+#: pixels *of each level* the coarse levels' ratios were blurred over 64-128
+#: px, which lost where the prototypes differ, and the transform delivered
+#: 0.72 of the age difference in ageing and 0.52 in rejuvenation (0.96 and
+#: 0.77 at 8 image pixels; ``benchmarks/perceived_age.py``).
 RATIO_SMOOTH = 8.0
 
 
@@ -227,16 +311,18 @@ def shift_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount
     """Relative target: ``log`` magnitude shifted by ``amount`` times a log ratio, as eq. 4-5 shift.
 
     ``u_t = u_current + a (u_num - u_den)``, ``u = log(sigma + EPS)``, with
-    ``numerator`` and ``denominator`` smoothed over ``smooth`` pixels first and
-    the ratio clipped to ``[1 / MAX_GAIN, MAX_GAIN]``.
+    ``numerator`` and ``denominator`` smoothed over ``smooth`` full-resolution
+    pixels first (``smooth / 2**k`` at level ``k``, the finest being level 0)
+    and the ratio clipped to ``[1 / MAX_GAIN, MAX_GAIN]``.
     """
     e = np.float32(EPS)
     out = []
-    for cur, num, den in zip(current, numerator, denominator):
+    for k, (cur, num, den) in enumerate(zip(current, numerator, denominator)):
         pair = []
+        width = smooth / 2 ** k
         for c, n, d in zip(cur, num, den):
-            ratio = _smooth(n, smooth) + e
-            ratio /= _smooth(d, smooth) + e
+            ratio = _smooth(n, width) + e
+            ratio /= _smooth(d, width) + e
             np.clip(ratio, np.float32(1 / MAX_GAIN), np.float32(MAX_GAIN), out=ratio)
             if amount != 1:  # ratio ** a == exp(a (u_num - u_den))
                 ratio = cv2.pow(ratio, float(amount))
@@ -309,7 +395,9 @@ def texture_profile(prototype, members, channels: str = "luminance",
     """Mean smoothed magnitude inside the face per level and orientation, prototype vs members.
 
     ``prototype`` and ``members`` are :class:`~facetex.face.Face` objects; each
-    member is warped into the prototype's shape first. Returns two
+    member's magnitudes are measured in its own image and carried into the
+    prototype's shape (:func:`warped_magnitudes`), as the prototype's texture
+    target is. Returns two
     ``(levels, 2)`` arrays (columns: G along x, G along y): the members' mean
     and the prototype's.
     """
@@ -323,10 +411,11 @@ def texture_profile(prototype, members, channels: str = "luminance",
     mask = inside_face(prototype.template, shape, prototype.layout)
     mesh = Mesh(prototype.points, shape)
 
-    def member(face):
+    def member(face):  # measured as the prototype's target is: in its own frame, carried by the warp
         face = resized(face, shape)
-        warped = mesh.warp(face.pixels(), face.points)
-        return mean_in_mask(smoothed_magnitudes(texture_signal(warped, channels), levels), mask)
+        mapx, mapy = mesh.maps(mesh.source_vertices(face.points))
+        own = smoothed_magnitudes(texture_signal(face.pixels()[:, :, :3], channels), levels)
+        return mean_in_mask(warped_magnitudes(own, mapx, mapy), mask)
 
     from .progress import track
 

@@ -28,7 +28,7 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import blend_target, face_mask, match_texture, shift_target, smoothed_magnitudes, texture_signal
+from .texture import Sigmas, blend_target, face_mask, magnitudes_through, match_texture, shift_target
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
 
@@ -135,15 +135,15 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
             gx, gy = np.meshgrid(np.arange(x0, x0 + fw, dtype=np.float32), np.arange(y0, y0 + fh, dtype=np.float32))
             mapx = gx + alpha * (mapx - gx)
             mapy = gy + alpha * (mapy - gy)
-        return remap(face.pixels()[:, :, :3], mapx, mapy)
+        return remap(face.pixels()[:, :, :3], mapx, mapy), (mapx, mapy)
 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
     need_p1 = colour != 0 or (texture != 0 and topt.mode == "relative")
     jobs = [(subject, True)] + [(destination, False)] * need_p2 + [(source, False)] * need_p1
-    c_s, *rest = imap(into_new_shape, jobs)
-    c_p2 = rest.pop(0) if need_p2 else None
-    c_p1 = rest.pop(0) if need_p1 else None
+    (c_s, maps_s), *rest = imap(into_new_shape, jobs)
+    c_p2, maps_p2 = rest.pop(0) if need_p2 else (None, None)
+    c_p1, maps_p1 = rest.pop(0) if need_p1 else (None, None)
     out = c_s
     if colour != 0:  # c_s + b (c_p2 - c_p1), in place on one new array
         out = np.subtract(c_p2, c_p1)
@@ -159,9 +159,17 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         if topt.mask == "face":
             bx, by, bw, bh = _face_box(local, subject.layout, (fh, fw), 2 ** levels)
         crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
-        tex = transform_texture(crop(out), crop(c_s), crop(c_p1), crop(c_p2),
+
+        def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
+            face, maps = job
+            return magnitudes_through(face.pixels()[:, :, :3], crop(maps[0]), crop(maps[1]),
+                                      channels=topt.channels, levels=levels)
+
+        inputs = [(subject, maps_s), (destination, maps_p2)] + [(source, maps_p1)] * (topt.mode == "relative")
+        sig_s, sig_p2, *sig_p1 = imap(magnitudes, inputs)
+        tex = transform_texture(crop(out), sig_s, sig_p1[0] if sig_p1 else None, sig_p2,
                                 local.with_points(local.points - [bx, by]), amount=texture, options=topt,
-                                layout=subject.layout, levels=levels)
+                                layout=subject.layout)
         out = out.copy() if out is c_s else out
         out[by:by + bh, bx:bx + bw] = tex
     if alpha is not None:
@@ -232,16 +240,19 @@ def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -
                            "these prototypes?)", path)
 
 
-def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray | None, destination: np.ndarray,
+def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None, destination: Sigmas,
                       template, *, amount: float = 1.0, options: TextureOptions | None = None,
-                      layout=None, levels: int | None = None) -> np.ndarray:
-    """The texture step of a transform (eq. 9), on images already in the new shape.
+                      layout=None) -> np.ndarray:
+    """The texture step of a transform (eq. 9), on an image already in the new shape.
 
-    ``image`` is the shape-and-colour result; ``subject``, ``source`` and
-    ``destination`` are the subject and the two prototypes warped into the
-    same shape (float32 RGB ``(h, w, 3)``; ``source`` is unused, and may be
-    None, in absolute mode); ``template`` is the new shape
-    (``(x, y)`` pixels) and ``layout`` its layout, used for the face mask.
+    ``image`` is the shape-and-colour result (float32 RGB ``(h, w, 3)``);
+    ``subject``, ``source`` and ``destination`` are the smoothed magnitudes
+    (per level, ``(sigma_x, sigma_y)`` of ``image``'s size) of the subject and
+    the two prototypes in the same shape (``source`` is unused, and may be
+    None, in absolute mode): each analysed in its own image and carried by
+    its warp (:func:`facetex.texture.magnitudes_through`), so interpolation
+    blur does not bias them. ``template`` is the new shape (``(x, y)``
+    pixels) and ``layout`` its layout, used for the face mask.
 
     The targets start from the *subject's own* smoothed magnitudes
     ``sigma_s``, not from ``image``'s: with textured prototypes the colour
@@ -258,9 +269,8 @@ def transform_texture(image: np.ndarray, subject: np.ndarray, source: np.ndarray
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
     """
     opt = options or TextureOptions()
-    levels = default_levels(image.shape) if levels is None else levels
-    inputs = [subject, destination] + ([source] if opt.mode == "relative" else [])
-    sigmas = list(imap(lambda img: smoothed_magnitudes(texture_signal(img, opt.channels), levels), inputs))
+    levels = len(subject)
+    sigmas = [subject, destination] + ([source] if opt.mode == "relative" else [])
     if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
         sigmas = [s[:opt.levels] for s in sigmas]
     if opt.mode == "absolute":

@@ -51,7 +51,15 @@ def test_a_folder_stands_for_its_delineated_images(faces, tmp_path, capsys):
     _one_line_error(code, err, "empty", "folder holds no delineated images")
 
 
-def test_texture_plot_writes_chart_and_numbers(faces, tmp_path, capsys):
+def test_texture_plot_writes_chart_and_numbers(tmp_path, capsys):
+    # Members with fine texture of their own (noise at a few pixels), which a plain blend washes out.
+    faces = []
+    for i in range(4):
+        path = _write_face(tmp_path, f"f{i}", i)
+        img = read_image(path)
+        noise = np.random.default_rng(10 + i).normal(0, 0.08, img.shape[:2]).astype(np.float32)
+        write_image(path, np.clip(img + noise[:, :, None], 0, 1))
+        faces.append(path)
     code, _, err = run(capsys, "average", *faces, "-o", tmp_path / "p.png")
     assert code == 0, err
     code, out, err = run(capsys, "texture-plot", tmp_path / "p.png", *faces, "-o", tmp_path / "plot.png")
@@ -59,7 +67,7 @@ def test_texture_plot_writes_chart_and_numbers(faces, tmp_path, capsys):
     rows = (tmp_path / "plot.csv").read_text().splitlines()
     assert rows[0] == "level,orientation,members_mean,prototype,ratio"
     ratios = [float(r.split(",")[4]) for r in rows[1:]]
-    assert len(ratios) >= 2 and all(0 < r < 1.2 for r in ratios)  # a plain blend: no more texture than its members
+    assert len(ratios) >= 2 and all(0 < r < 0.8 for r in ratios)  # a plain blend: less texture than its members
     assert read_image(tmp_path / "plot.png").shape[2] == 3
 
 

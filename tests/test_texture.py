@@ -96,15 +96,23 @@ def _sigma_inside(image, template, levels=3):
     return mean_in_mask(smoothed_magnitudes(luminance(image)), mask)[:levels]
 
 
-def _dest_in_new_shape(result, dest):
-    return Mesh(result.template.points, result.image.shape[:2]).warp(dest.pixels(), dest.points)
+def _carried_sigma(result, face, levels=3):
+    """``face``'s own magnitudes carried into ``result``'s shape (as transforms measure them), inside the face."""
+    from facetex.texture import warped_magnitudes
+    from facetex.wavelet import default_levels
+
+    mesh = Mesh(result.template.points, result.image.shape[:2])
+    mapx, mapy = mesh.maps(mesh.source_vertices(face.points))
+    own = smoothed_magnitudes(luminance(face.pixels()), default_levels(face.pixels().shape[:2]))
+    mask = inside_face(result.template, result.image.shape[:2], layout_for(result.template.n_points))
+    return mean_in_mask(warped_magnitudes(own, mapx, mapy), mask)[:levels]
 
 
 def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, prototypes):
     subject = Face(young_faces[0].template, young_faces[0].pixels())
     src, dst = prototypes["young_textured"], prototypes["old"]  # old prototype: smooth
     res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
-    want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
+    want = _carried_sigma(res, dst)
     got = _sigma_inside(res.image, res.template)
     before = _sigma_inside(transform(subject, src, dst, texture=0).image, res.template)
     assert (np.abs(got / want - 1) <= 0.15).all(), got / want
@@ -114,7 +122,7 @@ def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, pr
 def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prototypes):
     subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
     res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
-    want = _sigma_inside(_dest_in_new_shape(res, dst), res.template)
+    want = _carried_sigma(res, dst)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / want - 1) <= 0.15).all(), got / want
 
@@ -132,10 +140,8 @@ def test_relative_texture_adds_the_group_difference(young_faces, prototypes):
     subject = Face(young_faces[3].template, young_faces[3].pixels())
     src, dst = prototypes["young_textured"], prototypes["old_textured"]
     res = transform(subject, src, dst, texture=1.0)
-    mesh = Mesh(res.template.points, res.image.shape[:2])
-    s_here = _sigma_inside(mesh.warp(subject.pixels(), subject.points), res.template)
-    ratio = _sigma_inside(mesh.warp(dst.pixels(), dst.points), res.template) / _sigma_inside(
-        mesh.warp(src.pixels(), src.points), res.template)
+    s_here = _carried_sigma(res, subject)
+    ratio = _carried_sigma(res, dst) / _carried_sigma(res, src)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / (s_here * ratio) - 1) <= 0.15).all(), got / (s_here * ratio)
     # and the amount scales it in log-magnitude: -1 goes the other way
@@ -189,3 +195,28 @@ def test_equal_prototypes_and_opposite_amounts_on_images():
     back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all")
     moved = np.abs(up.image - subject.image).mean()
     assert moved > 5e-3 and np.abs(back.image - subject.image).mean() < 0.25 * moved
+
+
+def test_magnitudes_carried_by_a_warp_match_the_moved_image_and_lose_no_detail():
+    from facetex.texture import warped_magnitudes
+    from facetex.warp import remap
+
+    rng = np.random.default_rng(5)
+    img = cv2.GaussianBlur(rng.random((128, 128)).astype(np.float32), (0, 0), 0.7)
+    sig = smoothed_magnitudes(img, 3)
+    gy, gx = np.mgrid[0:128, 0:128].astype(np.float32)
+    # An integer shift of 4 px is exact at levels 0-2 (1, 2 and 4 samples per 4 px): away from the
+    # borders, the carried magnitudes are those of the shifted image itself.
+    moved = warped_magnitudes(sig, gx + 4, gy)
+    direct = smoothed_magnitudes(np.ascontiguousarray(np.roll(img, -4, axis=1)), 3)
+    for k in range(3):
+        inner = slice(32 >> k, 96 >> k)
+        for o in range(2):
+            assert np.allclose(moved[k][o][inner, inner], direct[k][o][inner, inner], rtol=1e-4, atol=1e-6)
+    # Half a pixel: interpolating the pixels blurs the finest level away; carrying the magnitudes does not.
+    half_pixels = smoothed_magnitudes(remap(img, gx + 0.5, gy + 0.5), 3)
+    half_carried = warped_magnitudes(sig, gx + 0.5, gy + 0.5)
+    inner = slice(16, 112)
+    own = sig[0][0][inner, inner].mean()
+    assert half_pixels[0][0][inner, inner].mean() < 0.75 * own
+    assert abs(half_carried[0][0][inner, inner].mean() / own - 1) < 0.02
