@@ -5,9 +5,11 @@
 Textured prototypes of the London faces aged <= 22 and >= 35 (full
 resolution); every young face is aged young -> old and every older face
 rejuvenated, shape = colour = texture = 1. The age proxy (cross-validated
-ridge on real faces: :mod:`instruments`) scores each output; the figure is
-the predicted age change divided by the predicted age difference between the
-two groups' members, mean +- one standard error. Identity: the distance
+ridge on real faces: :mod:`instruments`) scores each output with the fold
+model that did not see the subject; the figure is the predicted age change
+divided by the same model's reading of the difference between the two
+groups' mean features (a transform that moved every feature by exactly the
+groups' difference would score 1), mean +- one standard error. Identity: the distance
 (1 - correlation of standardised shape and shape-free appearance) between
 output and subject, and how often the output's nearest real face is its
 subject.
@@ -68,18 +70,27 @@ def main() -> None:
     young = [k for k, i in enumerate(ids) if a[i] <= 22]
     old = [k for k, i in enumerate(ids) if a[i] >= 35]
     held = proxy.held_out()
-    gap = held[old].mean() - held[young].mean()
-    print(f"groups: {len(young)} young, {len(old)} old; predicted age gap between members {gap:.1f} y "
-          f"(true {np.mean([a[ids[k]] for k in old]) - np.mean([a[ids[k]] for k in young]):.1f} y)")
+    # The intended change, read by the same model that reads the subject and its output: the age it gives
+    # the old members' mean features minus the young members'. (The members' held-out readings differ by
+    # less, 8.1 y, because a cross-validated prediction is pulled towards the mean; dividing by that gap
+    # overstated every ratio by 1.7x.)
+    mean_old, mean_young = feats[old].mean(axis=0), feats[young].mean(axis=0)
+    gaps = np.array([proxy.predict(k, mean_old) - proxy.predict(k, mean_young) for k in range(len(ids))])
+    print(f"groups: {len(young)} young, {len(old)} old; the age gap between the groups' mean features "
+          f"reads {gaps.mean():.1f} y (held-out readings of the members: {held[old].mean() - held[young].mean():.1f} y; "
+          f"true {np.mean([a[ids[k]] for k in old]) - np.mean([a[ids[k]] for k in young]):.1f} y)")
     protos = {}
     for textured in (False, True):
         for name, group in (("young", young), ("old", old)):
             protos[name, textured] = average([faces[k] for k in group], texture=textured)
-    # The prototypes' own age deficit (predicted by every fold's model, averaged).
+    # The prototypes' own age deficit: the prototype against the mean of its members' features, both read
+    # by every fold's model (averaged). Held-out readings of the members would not do: the models saw most
+    # of the members, so they read a perfect prototype nearer the members' true ages than their held-out
+    # readings (by 2.6 y for the young group, the other way for the old).
+    every = lambda x: float(np.mean([m.predict(np.atleast_2d(x))[0] for m in proxy.models]))  # noqa: E731
     for (name, textured), p in protos.items():
-        x = age_features(frame, p)
-        pred = np.mean([m.predict(x[None])[0] for m in proxy.models])
-        members = held[young if name == "young" else old].mean()
+        pred = every(age_features(frame, p))
+        members = every(feats[young if name == "young" else old].mean(axis=0))
         print(f"prototype {name:5s} {'textured' if textured else 'plain   '}: predicted {pred:.1f} y, "
               f"members {members:.1f} y (deficit {members - pred:+.1f} y)")
 
@@ -104,7 +115,7 @@ def main() -> None:
                 f_out = identity_features(frame, out)
                 dists.append(ident.distance(f_out, idents[k]))
                 hits += ident.nearest(f_out) == k
-            c = np.array(changes) / gap
+            c = np.array(changes) / gaps[subjects]
             result[direction] = (c.mean(), c.std(ddof=1) / np.sqrt(len(c)), np.mean(dists), hits / len(subjects))
         ag, rj = result["ageing"], result["rejuvenation"]
         rows.append((label, f"{ag[0]:.2f} ± {ag[1]:.2f}", f"{rj[0]:.2f} ± {rj[1]:.2f}",

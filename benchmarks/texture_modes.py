@@ -8,11 +8,12 @@ aged 23-34, in neither prototype. Each is aged young -> old with shape = colour
 finest levels (luminance):
 
 - progress: log(sigma_result / sigma_subject) / log(sigma_old / sigma_young),
-  sigma_subject being the subject's own (warped into the new shape), the two
-  prototypes' warped likewise: 1 = exactly the group difference;
+  sigma_subject being the subject's own (measured in its image and carried
+  into the new shape by its warp), the two prototypes' likewise: 1 = exactly
+  the group difference;
 - to old: sigma_result / sigma of the old prototype in the same shape;
 - identity: correlation of the result's smoothed-magnitude map with the
-  subject's own (warped into the new shape): how much of its own texture
+  subject's own (carried into the new shape): how much of its own texture
   pattern (pores, freckles, moles) survives.
 """
 
@@ -31,13 +32,16 @@ from common import ages, DATA, table  # noqa: E402
 from facetex.face import read_face  # noqa: E402
 from facetex.options import TextureOptions  # noqa: E402
 from facetex.prototype import average  # noqa: E402
-from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes  # noqa: E402
+from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes  # noqa: E402
 from facetex.transform import transform  # noqa: E402
 from facetex.warp import Mesh  # noqa: E402
 
 
-def mesh_warp(base, face):
-    return Mesh(base.template.points, base.image.shape[:2]).warp(face.pixels(), face.points)
+def carried(base, face):
+    """``face``'s own smoothed magnitudes carried into ``base``'s shape, as transforms measure them."""
+    mesh = Mesh(base.template.points, base.image.shape[:2])
+    mapx, mapy = mesh.maps(mesh.source_vertices(face.points))
+    return warped_magnitudes(smoothed_magnitudes(luminance(face.pixels()), 5), mapx, mapy)
 
 
 def main() -> None:
@@ -54,12 +58,10 @@ def main() -> None:
         base = transform(s, young, old, texture=0)
         mask = (face_mask(base.template, base.image.shape[:2], base.layout) > 0.99).astype(np.float32)
         sig = lambda img: smoothed_magnitudes(luminance(img), 5)
-        before = sig(mesh_warp(base, s))
-        mesh = Mesh(base.template.points, base.image.shape[:2])  # prototypes in the new shape
-        old_here, young_here = (mesh.warp(p.pixels(), p.points) for p in (old, young))
+        before = carried(base, s)
         inside = [cv2.resize(mask, before[k][0].shape[::-1], interpolation=cv2.INTER_AREA) > 0.99 for k in range(3)]
         m_before = mean_in_mask(before, mask)[:3]
-        m_old, m_young = mean_in_mask(sig(old_here), mask)[:3], mean_in_mask(sig(young_here), mask)[:3]
+        m_old, m_young = mean_in_mask(carried(base, old), mask)[:3], mean_in_mask(carried(base, young), mask)[:3]
         for mode in rows:
             res = transform(s, young, old, texture=1.0, texture_options=TextureOptions(mode=mode))
             after = sig(res.image)
