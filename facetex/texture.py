@@ -136,29 +136,41 @@ def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sig
     return out
 
 
-def magnitudes_through(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *, channels: str = "luminance",
-                       levels: int, margin: int = 48) -> Sigmas:
-    """The smoothed magnitudes of ``image`` in the frame of a warp, analysed in its own frame.
+def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channels: str = "luminance",
+                   levels: int, reuse: bool = False) -> Sigmas:
+    """:func:`smoothed_magnitudes` of ``image[y:y + h, x:x + w]`` for ``box = (x, y, w, h)``.
 
-    Only the part of ``image`` (float32 RGB ``(H, W, 3)``) that the maps
-    (:meth:`facetex.warp.Mesh.maps`, ``(x, y)`` source pixels) sample is
-    analysed, plus ``margin`` pixels for the filters' reach, on a box starting
-    at multiples of ``2**levels`` (so every level keeps the whole image's
-    samples); the result is carried by :func:`warped_magnitudes`.
+    ``image`` is float32 RGB ``(H, W, 3)``; ``x`` and ``y`` should be
+    multiples of ``2**levels``, so every level keeps the whole image's
+    samples. With ``reuse``, a read-only image (a prototype decoded once and
+    shared by every item of a job, see
+    :func:`facetex.imageio.read_image_cached`) is analysed once: the last few
+    results are kept.
     """
-    h, w = image.shape[:2]
-    step = 2 ** levels
-    x0 = max(int(np.floor(mapx.min())) - margin, 0) // step * step
-    y0 = max(int(np.floor(mapy.min())) - margin, 0) // step * step
-    x1 = min(int(np.ceil(mapx.max())) + margin + 1, w)
-    y1 = min(int(np.ceil(mapy.max())) + margin + 1, h)
-    if x1 <= x0 or y1 <= y0:  # the maps sample only beyond the image: its nearest edge
-        x0, y0, x1, y1 = 0, 0, w, h
-    own = smoothed_magnitudes(texture_signal(image[y0:y1, x0:x1], channels), levels)
-    if x0 or y0:
-        mapx = mapx - np.float32(x0)
-        mapy = mapy - np.float32(y0)
-    return warped_magnitudes(own, mapx, mapy)
+    key = (id(image), tuple(int(v) for v in box), channels, int(levels))
+    shared = reuse and not image.flags.writeable
+    if shared:
+        with _OWN_LOCK:
+            hit = _OWN_CACHE.pop(key, None)
+            if hit is not None and hit[0]() is image:
+                _OWN_CACHE[key] = hit  # most recently used last
+                return hit[1]
+    x, y, w, h = box
+    sigmas = smoothed_magnitudes(texture_signal(image[y:y + h, x:x + w, :3], channels), levels)
+    if shared:
+        import weakref
+
+        with _OWN_LOCK:
+            _OWN_CACHE[key] = (weakref.ref(image), sigmas)
+            while len(_OWN_CACHE) > OWN_CACHE_ENTRIES:
+                _OWN_CACHE.pop(next(iter(_OWN_CACHE)))
+    return sigmas
+
+
+#: Analyses of shared read-only images kept (a job's prototypes).
+OWN_CACHE_ENTRIES = 4
+_OWN_CACHE: dict = {}
+_OWN_LOCK = __import__("threading").Lock()
 
 
 def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray, remap) -> np.ndarray:

@@ -28,7 +28,8 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import Sigmas, blend_target, face_mask, magnitudes_through, match_texture, shift_target
+from .texture import (Sigmas, blend_target, face_mask, match_texture, own_magnitudes, shift_target,
+                      warped_magnitudes)
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
 
@@ -161,11 +162,17 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
 
         def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
-            face, maps = job
-            return magnitudes_through(face.pixels()[:, :, :3], crop(maps[0]), crop(maps[1]),
-                                      channels=topt.channels, levels=levels)
+            face, maps, is_prototype = job
+            # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
+            # once); the new shape's face mask maps into it. Beyond it the mask, and so the gain, is 0.
+            x, y, w, h = _face_box(face.template, face.layout, face.size, 2 ** levels)
+            own = own_magnitudes(face.pixels(), (x, y, w, h), channels=topt.channels, levels=levels,
+                                 reuse=is_prototype)
+            mapx, mapy = crop(maps[0]), crop(maps[1])
+            return warped_magnitudes(own, mapx - np.float32(x), mapy - np.float32(y))
 
-        inputs = [(subject, maps_s), (destination, maps_p2)] + [(source, maps_p1)] * (topt.mode == "relative")
+        inputs = [(subject, maps_s, False), (destination, maps_p2, True)] + \
+            [(source, maps_p1, True)] * (topt.mode == "relative")
         sig_s, sig_p2, *sig_p1 = imap(magnitudes, inputs)
         tex = transform_texture(crop(out), sig_s, sig_p1[0] if sig_p1 else None, sig_p2,
                                 local.with_points(local.points - [bx, by]), amount=texture, options=topt,
@@ -250,7 +257,7 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
     (per level, ``(sigma_x, sigma_y)`` of ``image``'s size) of the subject and
     the two prototypes in the same shape (``source`` is unused, and may be
     None, in absolute mode): each analysed in its own image and carried by
-    its warp (:func:`facetex.texture.magnitudes_through`), so interpolation
+    its warp (:func:`facetex.texture.warped_magnitudes`), so interpolation
     blur does not bias them. ``template`` is the new shape (``(x, y)``
     pixels) and ``layout`` its layout, used for the face mask.
 

@@ -35,6 +35,29 @@ def test_equal_prototypes_change_nothing():
     assert np.abs(out.image - img).max() < 1e-4 and np.allclose(out.template.points, pts)
 
 
+def test_shared_read_only_prototypes_are_analysed_once_and_give_the_same_result():
+    from facetex import texture
+
+    pts = grid_points(96, 128)
+    rng = np.random.default_rng(4)
+    noisy = lambda seed: np.clip(smooth_image(96, 128, seed) + rng.normal(0, 0.05, (96, 128, 1)), 0, 1).astype(
+        np.float32)
+    subject = _face(noisy(0), pts)
+    fresh = [_face(noisy(k), pts + rng.normal(0, 2, pts.shape)) for k in (1, 2)]
+    expected = transform(subject, *fresh, texture=1.0, region="all").image
+    shared = []
+    for f in fresh:
+        img = f.image.copy()
+        img.setflags(write=False)  # as a job's decoded-once prototypes are
+        shared.append(_face(img, f.points))
+    texture._OWN_CACHE.clear()
+    first = transform(subject, *shared, texture=1.0, region="all").image
+    kept = len(texture._OWN_CACHE)
+    again = transform(subject, *shared, texture=1.0, region="all").image
+    assert kept == 2 and len(texture._OWN_CACHE) == 2  # the two prototypes, not the subject
+    assert np.array_equal(first, expected) and np.array_equal(again, expected)
+
+
 def test_colour_is_subject_plus_amount_times_difference():
     pts = grid_points(40, 40)
     s, c1, c2 = (smooth_image(40, 40, k) for k in (0, 1, 2))
