@@ -61,8 +61,7 @@ def main() -> None:
     ident = instruments.IdentityProxy([instruments.identity_features(frame, faces[i]) for i in train])
 
     def model_age(face) -> float:
-        feats = model.frame.features(face)
-        return model.predict("face_age", {p: model.parts[p].project(feats[p]) for p in model.parts})
+        return model.measure("face_age", face)
 
     def proxy_age(face) -> float:
         x = np.atleast_2d(instruments.age_features(frame, face))
@@ -71,6 +70,8 @@ def main() -> None:
     rows = []
     for mode in ("perceived", "physical"):
         src, dst = model.direction_pair("face_age", args.amount, mode)
+        print(f"{mode}: the rendered pair reads {model_age(dst) - model_age(src):+.2f} y apart by the model's "
+              f"predictor, {proxy_age(dst) - proxy_age(src):+.2f} y by the proxy")
         d_model, d_proxy, d_id = [], [], []
         for i in test:
             s = faces[i].loaded()

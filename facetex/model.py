@@ -248,9 +248,25 @@ class FaceModel:
     def direction_pair(self, covariate: str, amount: float, mode: str = "perceived") -> tuple[Face, Face]:
         """Two rendered faces, the mean and the mean moved by :meth:`along`: a model direction as the
         source and destination of :func:`facetex.transform.transform`, so a model and two prototypes
-        drive the same engine with the same three changes (shape, colour, texture)."""
+        drive the same engine with the same three changes (shape, colour, texture). In ``perceived``
+        mode the step is calibrated on the rendered faces, so the predictor reads ``amount`` between them."""
         step = self.along(covariate, amount, mode)
-        return self.render(), self.render(step)
+        source, destination = self.render(), self.render(step)
+        if mode == "perceived":
+            # Measured again, the rendered pair carries less than the step asks (about 83 % on London:
+            # texture matching lands short, the shape warp resamples), and a transform can only pass on
+            # what the pair carries. So the step is scaled once, to what makes the predictor read
+            # ``amount`` between the two rendered faces (by at most a factor of 2).
+            seen = self.measure(covariate, destination) - self.measure(covariate, source)
+            if seen * amount > 0:
+                k = float(np.clip(amount / seen, 0.5, 2.0))
+                destination = self.render({p: k * w for p, w in step.items()})
+        return source, destination
+
+    def measure(self, covariate: str, face: Face) -> float:
+        """The stored predictor's estimate of ``covariate`` for ``face`` (features measured afresh)."""
+        feats = self.frame.features(face)
+        return self.predict(covariate, {p: self.parts[p].project(feats[p]) for p in self.parts})
 
     def weights(self, sd: dict[str, dict[int, float]] | None = None, clamp: bool = True) -> dict[str, np.ndarray]:
         """Per part, PCA weights from ``{part: {component index (0-based): value in SD}}`` (others 0),

@@ -189,21 +189,30 @@ def test_model_render_modes_and_sample_on_the_command_line(aged_model, tmp_path,
     assert a == b and a != c
 
 
+def test_a_perceived_direction_pair_reads_the_asked_change(aged_model):
+    """The rendered pair, measured again, is the asked amount apart by the model's predictor (calibrated)."""
+    model = FaceModel.load(aged_model)
+    for amount in (10.0, -6.0):
+        src, dst = model.direction_pair("face_age", amount, "perceived")
+        got = model.measure("face_age", dst) - model.measure("face_age", src)
+        assert abs(got - amount) < 0.15 * abs(amount), (amount, got)
+    src, dst = model.direction_pair("face_age", 10.0, "physical")  # the average difference, not calibrated
+    assert model.measure("face_age", dst) - model.measure("face_age", src) < 9.0
+
+
 def test_transform_along_a_model_direction_makes_faces_older(aged_model, london, tmp_path, capsys):
     from facetex.face import read_face
 
     model = FaceModel.load(aged_model)
     subject = sorted(london.glob("*_03.jpg"))[20]  # not one of the twelve
-    before = model.predict("face_age", {p: model.parts[p].project(f) for p, f in
-                                        model.frame.features(read_face(subject)).items()})
+    before = model.measure("face_age", read_face(subject))
     ages = {}
     for amount in ("+10", "-10"):
         out = tmp_path / f"along{amount}.png"
         code, _, err = run(capsys, "transform", subject, "--model", aged_model, "--along", f"face_age={amount}",
                            "-o", out)
         assert code == 0, err
-        feats = model.frame.features(read_face(out))
-        ages[amount] = model.predict("face_age", {p: model.parts[p].project(f) for p, f in feats.items()})
+        ages[amount] = model.measure("face_age", read_face(out))
     assert ages["+10"] - before > 2 and before - ages["-10"] > 2, (before, ages)
     for argv, needle in ((["--model", aged_model], "needs --along"),
                          (["--model", aged_model, "--along", "height=+3"], "no 'height' direction"),
