@@ -91,6 +91,18 @@ class Face:
             raise FacetexError("image changed size while facetex was running", self.path)
         return img
 
+    def native_pixels(self) -> np.ndarray:
+        """:meth:`pixels`, except that an 8-bit file not yet in memory comes as uint8 RGB (0-255), uncached
+        (see :func:`facetex.imageio.read_image_native`)."""
+        if self.image is not None or self.path is None:
+            return self.pixels()
+        from .imageio import read_image_native
+
+        img = read_image_native(self.path)
+        if self.size is not None and img.shape[:2] != tuple(self.size):
+            raise FacetexError("image changed size while facetex was running", self.path)
+        return img
+
     @property
     def name(self) -> str:
         return self.path.stem if self.path is not None else "face"

@@ -114,6 +114,25 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     Raises :class:`FacetexError` naming the file if it is missing,
     unreadable, not an image, damaged or too large.
     """
+    return to_float_rgb(_decode(path), path)
+
+
+def read_image_native(path: str | os.PathLike) -> np.ndarray:
+    """:func:`read_image`, except that an 8-bit colour or grey file stays uint8 RGB ``(h, w, 3)`` (0-255).
+
+    For code that only resamples and sums the pixels (the members of an
+    average): it skips a float conversion and handles a third of the bytes.
+    """
+    raw = _decode(path)
+    if raw.dtype == np.uint8 and raw.ndim == 3 and raw.shape[2] == 3:
+        return cv2.cvtColor(raw, cv2.COLOR_BGR2RGB)
+    if raw.dtype == np.uint8 and (raw.ndim == 2 or raw.shape[2] == 1):
+        return cv2.cvtColor(raw.reshape(raw.shape[:2]), cv2.COLOR_GRAY2RGB)
+    return to_float_rgb(raw, path)
+
+
+def _decode(path: str | os.PathLike) -> np.ndarray:
+    """The checked, decoded array of an image file, as OpenCV gives it (BGR, any depth)."""
     import io
 
     path = Path(path)
@@ -131,7 +150,7 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     if size is not None and tuple(raw.shape[:2]) != tuple(size):
         raise FacetexError(f"image decodes to {raw.shape[1]} x {raw.shape[0]} pixels but its header says "
                            f"{size[1]} x {size[0]} (damaged file?)", path)
-    return to_float_rgb(raw, path)
+    return raw
 
 
 #: Decoded images kept for reuse (a prototype used by every item of a job is

@@ -442,9 +442,10 @@ def build(faces: Sequence[Face], parts: Sequence[str] = PARTS, variance: float =
     for feats in track(imap(frame.features, faces, workers), len(faces), "scores", progress):
         for p in parts:
             scores[p].append(models[p].project(feats[p]))
-    members.colour *= np.float32(1.0 / members.count)
+    mean_image = members.total()
+    mean_image *= np.float32(1.0 / members.count)
     return FaceModel(frame, models, [f.name for f in faces], {p: np.array(v) for p, v in scores.items()},
-                     mean_image=members.colour, mean_sigmas=members.sigma.mean())
+                     mean_image=mean_image, mean_sigmas=members.sigma.mean())
 
 
 def read_covariates(path: str | os.PathLike, names: Sequence[str], id_column: str) -> tuple[dict, dict, dict]:

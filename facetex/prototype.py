@@ -24,6 +24,7 @@ from collections import Counter
 from dataclasses import dataclass, field
 from typing import Sequence
 
+import cv2
 import numpy as np
 
 from . import alignment as _align
@@ -32,7 +33,7 @@ from .face import Face, check_compatible, resized, scale_points
 from .options import TextureOptions, WarpOptions
 from .parallel import imap
 from .progress import track
-from .texture import (SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal,
+from .texture import (SigmaSum, face_box, face_mask, match_texture, smoothed_magnitudes, texture_signal,
                       warped_magnitudes)
 from .warp import Mesh, densify, remap
 from .wavelet import default_levels
@@ -109,7 +110,11 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     pair = faces[0].require_layout("two-point alignment").require_pupils() if align == "two-point" else None
     mean = _align.mean_shape(shapes, align, pair)
     lines = faces[0].template.lines
-    frame = MemberFrame(mean, size, lines, k, texture, topt.channels, skip_bad)
+    template = faces[0].template.with_points(mean)
+    layout = faces[0].layout
+    # With the face mask, texture is measured and restored only on the mask's box (beyond it the gain is 1).
+    box = face_box(template, layout, size, default_levels(size)) if texture and topt.mask == "face" else None
+    frame = MemberFrame(mean, size, lines, k, texture, topt.channels, skip_bad, box)
     sums = summed_members(faces, frame, workers, progress)
     for _, problem in sums.bad:
         (warn or (lambda m: None))(f"skipped: {problem}")
@@ -120,13 +125,17 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
             raise FacetexError("no usable faces left to average")
         return average(rest, align=align, resize=resize, texture=texture, texture_options=topt,
                        warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn)
-    total, member_sigma = sums.colour, sums.sigma
+    total, member_sigma = sums.total(), sums.sigma
     total *= np.float32(1.0 / len(faces))
-    template = faces[0].template.with_points(mean)
-    layout = faces[0].layout
     if texture:
         mask = face_mask(template, size, layout) if topt.mask == "face" else None
-        total = match_texture(total, member_sigma.mean(), mask=mask, channels=topt.channels, passes=topt.passes)
+        if box is None:
+            total = match_texture(total, member_sigma.mean(), mask=mask, channels=topt.channels, passes=topt.passes)
+        else:
+            x, y, w, h = box
+            total[y:y + h, x:x + w] = match_texture(total[y:y + h, x:x + w], member_sigma.mean(),
+                                                    mask=mask[y:y + h, x:x + w], channels=topt.channels,
+                                                    passes=topt.passes)
     return Face(template, total, layout=layout)
 
 
@@ -155,6 +164,7 @@ class MemberFrame:
     texture: bool
     channels: str
     skip_bad: bool
+    box: tuple | None = None  # (x, y, w, h): where the texture is measured, see average()
 
     @functools.cached_property
     def mesh(self) -> Mesh:
@@ -168,8 +178,9 @@ class MemberFrame:
     def warp(self, face: Face):
         """``(warped image, smoothed magnitudes or None)`` of one member, or ``(None, its FacetexError)``."""
         try:
-            face = resized(face, self.size)
-            own = face.pixels()[:, :, :3]
+            if tuple(face.size) != tuple(self.size):
+                face = resized(face, self.size)
+            own = face.native_pixels()[:, :, :3]  # an 8-bit file stays uint8: resampled and summed as it is
             mapx, mapy = self.mesh.maps(self.mesh.source_vertices(densify(face.points, self.lines, self.densify)))
         except FacetexError as exc:
             if not self.skip_bad:
@@ -178,29 +189,62 @@ class MemberFrame:
         warped = remap(own, mapx, mapy)
         sigmas = None
         if self.texture:  # analysed in the member's own frame, then warped (see texture.warped_magnitudes)
-            own_sigmas = smoothed_magnitudes(texture_signal(own, self.channels), default_levels(self.size))
-            sigmas = warped_magnitudes(own_sigmas, mapx, mapy)
+            levels = default_levels(self.size)
+            h, w = self.size
+            x, y, bw, bh = self.box or (0, 0, w, h)
+            ox, oy, ow, oh = (face_box(face.template, face.layout, self.size, levels) if self.box
+                              else (0, 0, w, h))  # the member's own face box, into which the prototype's maps
+            part = own[oy:oy + oh, ox:ox + ow]
+            if part.dtype == np.uint8:
+                part = np.multiply(part, np.float32(1 / 255), dtype=np.float32)
+            own_sigmas = smoothed_magnitudes(texture_signal(part, self.channels), levels)
+            mx, my = mapx[y:y + bh, x:x + bw], mapy[y:y + bh, x:x + bw]
+            sigmas = warped_magnitudes(own_sigmas, mx - np.float32(ox) if ox else mx, my - np.float32(oy) if oy else my)
         return warped, sigmas
 
 
 @dataclass
 class MemberSum:
-    """The sum of some members' warped images (and smoothed magnitudes), and the members that failed."""
+    """The sum of some members' warped images (and smoothed magnitudes), and the members that failed.
+
+    Float members (in [0, 1]) are summed in ``colour``, 8-bit members in
+    ``colour8`` (float32, in 0-255 units, added without conversion);
+    :meth:`total` is their sum in [0, 1] units.
+    """
 
     colour: np.ndarray | None = None
     sigma: SigmaSum | None = None
     count: int = 0
     bad: list = field(default_factory=list)  # (index among all members, message)
+    colour8: np.ndarray | None = None
 
     def add(self, warped: np.ndarray, sigmas) -> None:
-        self.colour = warped.copy() if self.colour is None else _iadd(self.colour, warped)
+        if warped.dtype == np.uint8:
+            if self.colour8 is None:
+                self.colour8 = np.zeros(warped.shape, np.float32)
+            cv2.accumulate(warped, self.colour8)
+        else:
+            self.colour = warped.copy() if self.colour is None else _iadd(self.colour, warped)
         if sigmas is not None:
             self.sigma = self.sigma or SigmaSum()
             self.sigma.add(sigmas)
         self.count += 1
 
+    def total(self) -> np.ndarray | None:
+        """The members' colour sum, float32 ``(h, w, 3)`` in [0, 1] units (consumes the partial sums)."""
+        if self.colour8 is None:
+            return self.colour
+        total = self.colour8
+        total *= np.float32(1 / 255)
+        if self.colour is not None:
+            total += self.colour
+        self.colour, self.colour8 = total, None
+        return total
+
     def combine(self, other: "MemberSum") -> "MemberSum":
         """``self + other`` (in place on self; ``other`` is the later chunk)."""
+        if other.colour8 is not None:
+            self.colour8 = other.colour8 if self.colour8 is None else _iadd(self.colour8, other.colour8)
         if other.colour is not None:
             self.colour = other.colour if self.colour is None else _iadd(self.colour, other.colour)
         if other.sigma is not None:

@@ -130,8 +130,8 @@ def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sig
     out = []
     for k, pair in enumerate(sigmas):
         f = 2 ** k
-        mx = np.ascontiguousarray(mapx[::f, ::f]) * np.float32(1 / f) if f > 1 else mapx
-        my = np.ascontiguousarray(mapy[::f, ::f]) * np.float32(1 / f) if f > 1 else mapy
+        mx = np.ascontiguousarray(mapx[::f, ::f]) * np.float32(1 / f) if f > 1 else np.ascontiguousarray(mapx)
+        my = np.ascontiguousarray(mapy[::f, ::f]) * np.float32(1 / f) if f > 1 else np.ascontiguousarray(mapy)
         out.append(tuple(_remap_field(s, mx, my, remap) for s in pair))
     return out
 
@@ -198,6 +198,27 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
     if feather > 0:
         mask = np.clip(_smooth(mask, feather), 0.0, 1.0)
     return mask
+
+
+#: Pixels beyond the face mask's reach that texture work keeps, so the pyramid's borders stay away
+#: from the face (the coarsest filters span ~32 px).
+BOX_MARGIN = 48
+
+
+def face_box(template: Template, layout: Layout | None, size: tuple[int, int], levels: int) -> tuple[int, int, int, int]:
+    """The box ``(x, y, w, h)`` outside which :func:`face_mask` is 0: the face points' extent (``(x, y)``
+    pixels) grown by three feather widths and :data:`BOX_MARGIN`, starting on multiples of ``2**levels`` (so
+    the box's pyramid keeps the whole image's samples), clipped to ``size`` (h, w).
+
+    Texture work with the face mask is done on this box only: beyond it the gain is 1.
+    """
+    h, w = size
+    pts = template.points[layout.face_points()] if layout is not None else template.points
+    reach = 3 * feather_width(template.points, layout, size) + BOX_MARGIN
+    step = 2 ** levels
+    x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
+    x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
+    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
 def feather_width(points: np.ndarray, layout: Layout | None, shape: tuple[int, int]) -> float:

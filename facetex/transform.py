@@ -28,7 +28,7 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import (Sigmas, blend_target, face_mask, match_texture, own_magnitudes, shift_target,
+from .texture import (Sigmas, blend_target, face_box, face_mask, match_texture, own_magnitudes, shift_target,
                       warped_magnitudes)
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
@@ -158,14 +158,14 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         local = template.with_points(new - offset)
         (bx, by, bw, bh) = (0, 0, fw, fh)
         if topt.mask == "face":
-            bx, by, bw, bh = _face_box(local, subject.layout, (fh, fw), 2 ** levels)
+            bx, by, bw, bh = face_box(local, subject.layout, (fh, fw), levels)
         crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
 
         def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
             face, maps, is_prototype = job
             # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
             # once); the new shape's face mask maps into it. Beyond it the mask, and so the gain, is 0.
-            x, y, w, h = _face_box(face.template, face.layout, face.size, 2 ** levels)
+            x, y, w, h = face_box(face.template, face.layout, face.size, levels)
             own = own_magnitudes(face.pixels(), (x, y, w, h), channels=topt.channels, levels=levels,
                                  reuse=is_prototype)
             mapx, mapy = crop(maps[0]), crop(maps[1])
@@ -189,19 +189,6 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         whole[y0:y0 + fh, x0:x0 + fw] = blend
         out = whole
     return subject.evolve(template, out)
-
-
-def _face_box(template, layout, size: tuple[int, int], step: int) -> tuple[int, int, int, int]:
-    """The box (x, y, w, h) holding the feathered face mask plus ``HEAD_MARGIN``, starting on multiples of
-    ``step`` (so the pyramid keeps the same samples), clipped to ``size`` (h, w)."""
-    from .texture import feather_width
-
-    h, w = size
-    pts = template.points[layout.face_points()] if layout is not None else template.points
-    reach = 3 * feather_width(template.points, layout, size) + HEAD_MARGIN
-    x0, y0 = (np.maximum(np.floor(pts.min(axis=0) - reach), 0).astype(int) // step) * step
-    x1, y1 = np.minimum(np.ceil(pts.max(axis=0) + reach) + 1, [w, h]).astype(int)
-    return int(x0), int(y0), int(x1 - x0), int(y1 - y0)
 
 
 def head_alpha(points: np.ndarray, size: tuple[int, int], grow: float, feather: float,

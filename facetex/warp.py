@@ -177,7 +177,7 @@ class Mesh:
 
 
 def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, sharp: bool = False) -> np.ndarray:
-    """Resampling of ``image`` at ``(mapx, mapy)``; outside, the edge is repeated.
+    """Resampling of ``image`` (float32, or uint8 kept as uint8) at ``(mapx, mapy)``; outside, the edge is repeated.
 
     Bilinear by default. ``sharp=True``: Lanczos (8 x 8), for where the finest
     wavelet level is measured: bilinear interpolation at a half-pixel offset
@@ -186,7 +186,8 @@ def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, sharp: bool = F
     to -0.11 with Lanczos), and by an amount that depends on the offset.
     """
     kind = cv2.INTER_LANCZOS4 if sharp else cv2.INTER_LINEAR
-    out = cv2.remap(np.ascontiguousarray(image, dtype=np.float32), mapx, mapy,
+    dtype = np.uint8 if image.dtype == np.uint8 else np.float32  # uint8 stays uint8 (rounded)
+    out = cv2.remap(np.ascontiguousarray(image, dtype=dtype), mapx, mapy,
                     interpolation=kind, borderMode=cv2.BORDER_REPLICATE)
     return out if out.ndim == image.ndim else out[:, :, None]
 

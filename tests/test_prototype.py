@@ -127,3 +127,33 @@ def test_an_average_in_chunks_is_the_same_whatever_the_threads_and_close_to_one_
     b = average(faces, texture=True, workers=3).image
     assert np.array_equal(a, b)
     assert np.abs(a - one_sum).max() < 1e-5  # only the order of float32 additions differs
+
+
+def test_eight_bit_members_are_summed_as_they_are_and_agree_with_the_float_path(tmp_path):
+    from facetex.face import write_face
+
+    pts = grid_points(60, 80)
+    rng = np.random.default_rng(7)
+    paths = []
+    for i in range(3):
+        face = Face(Template(pts + rng.normal(0, 1.5, pts.shape)), smooth_image(60, 80, i))
+        write_face(tmp_path / f"m{i}.png", face)
+        paths.append(tmp_path / f"m{i}.png")
+    from_files = [read_face(p) for p in paths]
+    assert from_files[0].native_pixels().dtype == np.uint8  # decoded as 8 bits, never converted
+    in_memory = [f.loaded() for f in from_files]  # float32 pixels: the float path
+    a, b = average(from_files).image, average(in_memory).image
+    assert np.abs(a - b).max() < 1.5 / 255 and np.abs(a - b).mean() < 0.2 / 255
+
+
+def test_texture_work_on_the_face_box_gives_the_whole_image_result_inside_the_face(young_faces, monkeypatch):
+    from facetex import prototype
+    from facetex.texture import inside_face
+
+    members = young_faces[:4]
+    boxed = average(members, texture=True)
+    monkeypatch.setattr(prototype, "face_box", lambda template, layout, size, levels: (0, 0, size[1], size[0]))
+    whole = average(members, texture=True)
+    inside = inside_face(boxed.template, boxed.image.shape[:2], boxed.layout) > 0
+    d = np.abs(boxed.image - whole.image)[inside]
+    assert d.mean() < 0.5 / 255 and np.percentile(d, 99.9) < 2 / 255, (d.mean() * 255, d.max() * 255)
