@@ -844,7 +844,32 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _reuse_freed_memory() -> None:
+    """Let glibc keep freed large blocks for reuse instead of returning them to the system at once.
+
+    facetex allocates and frees many same-sized images (22 MB each at 1350 px). By default glibc maps
+    each fresh from the system and the kernel zero-fills it page by page: a third of a 23-face
+    average's system time (whole command 0.98 -> 0.81 s). Elsewhere (not glibc) this does nothing.
+    """
+    global _ALLOCATOR_TUNED
+    if _ALLOCATOR_TUNED or not sys.platform.startswith("linux"):
+        return
+    _ALLOCATOR_TUNED = True
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL("libc.so.6")
+        libc.mallopt(-3, 256 << 20)  # M_MMAP_THRESHOLD: blocks below 256 MB come from the reusable heap
+        libc.mallopt(-1, 1 << 30)  # M_TRIM_THRESHOLD: keep up to 1 GB of freed heap for reuse
+    except (OSError, AttributeError):
+        pass
+
+
+_ALLOCATOR_TUNED = False
+
+
 def main(argv: list[str] | None = None) -> int:
+    _reuse_freed_memory()
     parser = build_parser()
     args = parser.parse_args(argv)
     if not getattr(args, "func", None):
