@@ -7,7 +7,8 @@ young and old):
   similarity (translation, rotation, scale), so only their *shape difference*
   remains;
 - new shape (eq. 4): ``x' = x_s + shape * (fit(p2) - fit(p1))``;
-- the subject, ``p1`` and ``p2`` are warped into ``x'``;
+- the subject, ``p1`` and ``p2`` are warped into ``x'`` (their texture
+  magnitudes are measured in their own images and carried by the same warps);
 - new colour (eq. 5): ``c' = c_s + colour * (c_p2 - c_p1)``;
 - new texture (eq. 9): the subbands of ``c'`` rescaled towards the
   destination's smoothed magnitudes (``absolute``) or by the ratio of the
@@ -82,12 +83,12 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         direction. Works with any colour amount, including 0, at every level.
     texture_options : TextureOptions, optional
         ``mode``: ``"absolute"`` (eq. 9 as printed): the target is the
-        destination prototype's smoothed magnitude, both warped into the new
-        shape; the subject takes on the destination's texture.
-        ``"relative"`` (default): the target is the subject's own magnitude
-        times ``sigma_p2 / sigma_p1`` (both prototypes warped into the new
-        shape): the subject keeps its texture and receives the group
-        difference, as shape and colour do. See the README for the
+        destination prototype's smoothed magnitude; the subject takes on the
+        destination's texture. ``"relative"`` (default): the target is the
+        subject's own magnitude times ``sigma_p2 / sigma_p1``: the subject
+        keeps its texture and receives the group difference, as shape and
+        colour do. Every magnitude is measured in its own image and carried
+        into the new shape by that image's warp. See the README for the
         measurements behind the default. Also ``mask``, ``channels``, ``passes``.
     warp_options : WarpOptions, optional
     region : {"head", "all"}
