@@ -19,7 +19,7 @@ import numpy as np
 from .face import Face
 from .layout import Layout
 from .options import TextureOptions, WarpOptions, check_amount
-from .warp import Mesh, densify
+from .warp import Mesh, densify, remap
 
 
 def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
@@ -85,7 +85,7 @@ def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: 
         At ``shape = 1`` the template is exactly symmetric under the layout's
         pairs; at ``shape = colour = 1`` so is the image inside the face.
     """
-    from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
+    from .texture import SigmaSum, carried_magnitudes, face_mask, match_texture
     from .wavelet import default_levels
 
     layout = face.require_layout("symmetrise")
@@ -96,17 +96,19 @@ def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: 
     lines = face.template.lines
     img = face.pixels()
     mesh = Mesh(densify(new, lines, k), face.size)
-    out = mesh.warp(img, densify(x, lines, k))
+    maps = mesh.maps(mesh.source_vertices(densify(x, lines, k)))
+    out = remap(img, *maps)
     if colour != 0:
         flipped = np.ascontiguousarray(img[:, ::-1])
-        other = mesh.warp(flipped, densify(mirror_points(x, face.size[1], layout), lines, k))
+        maps_other = mesh.maps(mesh.source_vertices(densify(mirror_points(x, face.size[1], layout), lines, k)))
+        other = remap(flipped, *maps_other)
         blend = out + np.float32(colour / 2) * (other - out)
         if texture:
             topt = texture_options or TextureOptions()
             levels = default_levels(face.size)
             sigma = SigmaSum()
-            for im in (out, other):
-                sigma.add(smoothed_magnitudes(texture_signal(im, topt.channels), levels))
+            for im, m in ((img, maps), (flipped, maps_other)):
+                sigma.add(carried_magnitudes(im[:, :, :3], *m, channels=topt.channels, levels=levels))
             template = face.template.with_points(new)
             m = face_mask(template, face.size, layout) if topt.mask == "face" else None
             blend = match_texture(blend, sigma.mean(), mask=m, channels=topt.channels, passes=topt.passes)

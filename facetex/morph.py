@@ -27,13 +27,13 @@ from .errors import FacetexError
 from .face import Face, check_compatible, resized
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .warp import Mesh, densify
+from .warp import Mesh, densify, remap
 
 
 def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: TextureOptions | None = None,
           warp_options: WarpOptions | None = None) -> Face:
     """The blend of ``a`` and ``b`` at weight ``t`` (see the module notes); ``b`` is resized to ``a``'s size."""
-    from .texture import SigmaSum, face_mask, match_texture, smoothed_magnitudes, texture_signal
+    from .texture import SigmaSum, carried_magnitudes, face_mask, match_texture
     from .wavelet import default_levels
 
     check_compatible([a, b])
@@ -43,15 +43,17 @@ def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: 
     shape = (1.0 - t) * a.points + t * b.points  # exact at t = 0 and t = 1
     lines = a.template.lines
     mesh = Mesh(densify(shape, lines, k), a.size)
-    ca, cb = imap(lambda f: mesh.warp(f.pixels()[:, :, :3], densify(f.points, lines, k)), [a, b])
+    maps = list(imap(lambda f: mesh.maps(mesh.source_vertices(densify(f.points, lines, k))), [a, b]))
+    ca, cb = (remap(f.pixels()[:, :, :3], *m) for f, m in zip((a, b), maps))
     out = (1.0 - np.float32(t)) * ca + np.float32(t) * cb
     template = a.template.with_points(shape)
     if texture and t not in (0.0, 1.0):  # a single image has lost nothing to restore
         topt = texture_options or TextureOptions()
         levels = default_levels(a.size)
         target = SigmaSum()
-        for w, sig in zip((1.0 - t, t), imap(lambda im: smoothed_magnitudes(texture_signal(im, topt.channels),
-                                                                               levels), [ca, cb])):
+        carried = imap(lambda fm: carried_magnitudes(fm[0].pixels()[:, :, :3], *fm[1], channels=topt.channels,
+                                                     levels=levels), list(zip((a, b), maps)))
+        for w, sig in zip((1.0 - t, t), carried):
             target.add(sig, w)
         m = face_mask(template, a.size, a.layout) if topt.mask == "face" else None
         out = match_texture(out, target.mean(), mask=m, channels=topt.channels, passes=topt.passes)

@@ -192,14 +192,15 @@ class MemberFrame:
             levels = default_levels(self.size)
             h, w = self.size
             x, y, bw, bh = self.box or (0, 0, w, h)
-            ox, oy, ow, oh = (face_box(face.template, face.layout, self.size, levels) if self.box
-                              else (0, 0, w, h))  # the member's own face box, into which the prototype's maps
+            # The member is analysed on its own face box: the prototype box's maps land inside it.
+            ox, oy, ow, oh = face_box(face.template, face.layout, self.size, levels) if self.box else (0, 0, w, h)
             part = own[oy:oy + oh, ox:ox + ow]
             if part.dtype == np.uint8:
                 part = np.multiply(part, np.float32(1 / 255), dtype=np.float32)
             own_sigmas = smoothed_magnitudes(texture_signal(part, self.channels), levels)
-            mx, my = mapx[y:y + bh, x:x + bw], mapy[y:y + bh, x:x + bw]
-            sigmas = warped_magnitudes(own_sigmas, mx - np.float32(ox) if ox else mx, my - np.float32(oy) if oy else my)
+            mx = mapx[y:y + bh, x:x + bw] - np.float32(ox)
+            my = mapy[y:y + bh, x:x + bw] - np.float32(oy)
+            sigmas = warped_magnitudes(own_sigmas, mx, my)
         return warped, sigmas
 
 

@@ -48,6 +48,7 @@ from . import wavelet
 from .layout import Layout, face_scale
 from .parallel import imap
 from .template import Template
+from .warp import remap
 
 EPS = 1e-4
 MAX_GAIN = 8.0
@@ -125,15 +126,21 @@ def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sig
     >>> bool(np.allclose(moved[1][0], sig[1][0]))
     True
     """
-    from .warp import remap
-
     out = []
     for k, pair in enumerate(sigmas):
         f = 2 ** k
         mx = np.ascontiguousarray(mapx[::f, ::f]) * np.float32(1 / f) if f > 1 else np.ascontiguousarray(mapx)
         my = np.ascontiguousarray(mapy[::f, ::f]) * np.float32(1 / f) if f > 1 else np.ascontiguousarray(mapy)
-        out.append(tuple(_remap_field(s, mx, my, remap) for s in pair))
+        out.append(tuple(_remap_field(s, mx, my) for s in pair))
     return out
+
+
+def carried_magnitudes(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *, channels: str = "luminance",
+                       levels: int) -> Sigmas:
+    """The smoothed magnitudes of ``image`` (float32 RGB, its own frame) carried through the warp
+    ``(mapx, mapy)``: what every texture target uses in place of the magnitudes of the warped image
+    (see :func:`warped_magnitudes`)."""
+    return warped_magnitudes(smoothed_magnitudes(texture_signal(image, channels), levels), mapx, mapy)
 
 
 def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channels: str = "luminance",
@@ -173,9 +180,9 @@ _OWN_CACHE: dict = {}
 _OWN_LOCK = __import__("threading").Lock()
 
 
-def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray, remap) -> np.ndarray:
+def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray) -> np.ndarray:
     if s.ndim == 3:  # planar channels
-        return np.stack([_remap_field(p, mx, my, remap) for p in s])
+        return np.stack([_remap_field(p, mx, my) for p in s])
     return remap(s, mx, my)
 
 
@@ -205,7 +212,8 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
 BOX_MARGIN = 48
 
 
-def face_box(template: Template, layout: Layout | None, size: tuple[int, int], levels: int) -> tuple[int, int, int, int]:
+def face_box(template: Template, layout: Layout | None, size: tuple[int, int],
+             levels: int) -> tuple[int, int, int, int]:
     """The box ``(x, y, w, h)`` outside which :func:`face_mask` is 0: the face points' extent (``(x, y)``
     pixels) grown by three feather widths and :data:`BOX_MARGIN`, starting on multiples of ``2**levels`` (so
     the box's pyramid keeps the whole image's samples), clipped to ``size`` (h, w).
@@ -447,8 +455,8 @@ def texture_profile(prototype, members, channels: str = "luminance",
     def member(face):  # measured as the prototype's target is: in its own frame, carried by the warp
         face = resized(face, shape)
         mapx, mapy = mesh.maps(mesh.source_vertices(face.points))
-        own = smoothed_magnitudes(texture_signal(face.pixels()[:, :, :3], channels), levels)
-        return mean_in_mask(warped_magnitudes(own, mapx, mapy), mask)
+        return mean_in_mask(carried_magnitudes(face.pixels()[:, :, :3], mapx, mapy, channels=channels,
+                                               levels=levels), mask)
 
     from .progress import track
 

@@ -165,7 +165,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
             face, maps, is_prototype = job
             # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
-            # once); the new shape's face mask maps into it. Beyond it the mask, and so the gain, is 0.
+            # once); the new shape's face mask maps into it, and beyond the mask the gain is 1.
             x, y, w, h = face_box(face.template, face.layout, face.size, levels)
             own = own_magnitudes(face.pixels(), (x, y, w, h), channels=topt.channels, levels=levels,
                                  reuse=is_prototype)

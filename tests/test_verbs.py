@@ -171,11 +171,19 @@ def test_continuum_midpoint_keeps_texture_a_plain_blend_loses():
     textured = morph(a, b, 0.5)
     inside = face_mask(plain.template, plain.size, plain.layout) > 0.99
     sig = lambda img: mean_in_mask(smoothed_magnitudes(luminance(img)), inside.astype(np.float32))[:2].mean()
-    # eq. 7: the target is the mean of the two faces warped into the mid-way shape
+    # eq. 7: the target is the mean of the two faces' magnitudes, carried into the mid-way shape
+    from facetex.texture import carried_magnitudes
     from facetex.warp import Mesh
+    from facetex.wavelet import default_levels
 
     mesh = Mesh(plain.points, plain.size)
-    ends = 0.5 * (sig(mesh.warp(a.image, a.points)) + sig(mesh.warp(b.image, b.points)))
+
+    def carried(f):
+        maps = mesh.maps(mesh.source_vertices(f.points))
+        sigmas = carried_magnitudes(f.image, *maps, levels=default_levels(f.size))
+        return mean_in_mask(sigmas, inside.astype(np.float32))[:2].mean()
+
+    ends = 0.5 * (carried(a) + carried(b))
     assert sig(plain.image) < 0.8 * ends  # blending washes texture out
     assert abs(sig(textured.image) / ends - 1) < 0.06
 
