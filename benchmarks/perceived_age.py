@@ -52,6 +52,8 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--subjects", type=int, default=0, help="at most this many subjects per direction (0 = all)")
     ap.add_argument("--settings", default="", help="comma-separated subset of the settings' names")
+    ap.add_argument("--null", action="store_true",
+                    help="instead: the age offset of a null transform (between two halves of the young group)")
     args = ap.parse_args()
     a = ages()
     ids = sorted(a)
@@ -94,6 +96,9 @@ def main() -> None:
         print(f"prototype {name:5s} {'textured' if textured else 'plain   '}: predicted {pred:.1f} y, "
               f"members {members:.1f} y (deficit {members - pred:+.1f} y)")
 
+    if args.null:
+        null_offset(faces, ids, a, young, frame, feats, proxy)
+        return
     chosen = [s for s in SETTINGS if not args.settings or any(k.strip() in s for k in args.settings.split(","))]
     rows = []
     for label in chosen:
@@ -123,6 +128,29 @@ def main() -> None:
                      f"{time.perf_counter() - t1:.0f}"))
         print(f"  {label}: done", file=sys.stderr)
     table(rows, ("settings", "ageing", "rejuvenation", "identity distance", "nearest = subject", "s"))
+
+
+def null_offset(faces, ids, a, young, frame, feats, proxy) -> None:
+    """A transform that should change nothing on average: subjects aged 23-34 taken from one half of the
+    young group's prototype to the other and back, the two results averaged. Whatever age it adds is an
+    offset of the machinery itself, added to ageing and taken from rejuvenation."""
+    halves = [average([faces[k] for k in young[0::2]], texture=True),
+              average([faces[k] for k in young[1::2]], texture=True)]
+    subjects = [k for k, i in enumerate(ids) if 23 <= a[i] <= 34]
+    rows = []
+    for label, kw in (("shape + colour + texture", {}), ("texture only", dict(shape=0, colour=0)),
+                      ("shape + texture", dict(colour=0)), ("colour + texture", dict(shape=0)),
+                      ("shape + colour (--texture 0)", dict(texture=0))):
+        d = []
+        for k in subjects:
+            s = faces[k].loaded()
+            there = transform(s, halves[0], halves[1], **kw)
+            back = transform(s, halves[1], halves[0], **kw)
+            d.append((proxy.predict(k, age_features(frame, there)) + proxy.predict(k, age_features(frame, back))) / 2
+                     - proxy.predict(k, feats[k]))
+        rows.append((label, f"{np.mean(d):+.2f} ± {np.std(d, ddof=1) / np.sqrt(len(d)):.2f}"))
+    print(f"null transforms of {len(subjects)} subjects aged 23-34 between the halves of the young group:")
+    table(rows, ("steps", "age offset (y)"))
 
 
 if __name__ == "__main__":
