@@ -29,8 +29,9 @@ Decisions (documented choices where the paper is silent):
   re-analysed, lands short of the target. :func:`match_texture` repeats
   analyse -> rescale -> collapse ``PASSES`` times (3: on the prototype of the
   23 youngest London faces, the mean smoothed magnitude inside the face at
-  the three finest levels is 74-92 % of the members' after one pass, 91-99 %
-  after two and 94-102 % after three).
+  the three finest levels is 81-104 % of the members' after one pass and
+  101-104 % after three). The log gain is smoothed first
+  (:data:`GAIN_SMOOTH`), which keeps the passes from drifting.
 - **Mask.** By default the rescaling is confined to the face
   (:func:`face_mask`: the hull of the template without the layout's
   ``not_face`` points, the hair contour and neck, feathered). Hair is not delineated, so around the face the members'
@@ -242,12 +243,28 @@ def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return mask if (h, w) == mask.shape else cv2.resize(mask, (w, h), interpolation=cv2.INTER_AREA)
 
 
-def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
-    """The guarded rescaling factor ``target / sigma`` (see the module notes), masked."""
+#: Width (Gaussian sigma, pixels of each level) over which the log gain is smoothed before it is
+#: applied. A gain that changes from pixel to pixel modulates the subband with detail the redundant
+#: pyramid cannot hold, so re-analysis lands off target, and repeated passes drift upwards (a matched
+#: transform read older than asked whichever way it went). Smoothed over 2 px, a null transform (two
+#: halves of one group, there and back) reads +0.8 y older instead of +1.5 y, and rejuvenation
+#: reaches 0.79 of the age difference instead of 0.71, ageing 0.94 (``benchmarks/perceived_age.py``).
+GAIN_SMOOTH = 2.0
+
+
+def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None,
+         smooth: float = GAIN_SMOOTH) -> np.ndarray:
+    """The guarded rescaling factor ``target / sigma`` (see the module notes), its log smoothed over
+    ``smooth`` pixels (:data:`GAIN_SMOOTH`), masked. Where ``sigma == target`` the gain is exactly 1."""
     e = sigma.dtype.type(EPS)
     g = target + e
     g /= sigma + e
     np.clip(g, sigma.dtype.type(1 / MAX_GAIN), sigma.dtype.type(MAX_GAIN), out=g)
+    if smooth > 0:
+        for plane in (g if g.ndim == 3 else [g]):  # planar channels: each on its own
+            cv2.log(plane, dst=plane)
+            cv2.GaussianBlur(plane, (0, 0), smooth, dst=plane, borderType=cv2.BORDER_REFLECT_101)
+            cv2.exp(plane, dst=plane)
     if mask is not None:  # 1 + m (g - 1)
         g -= 1
         g *= mask

@@ -220,3 +220,17 @@ def test_magnitudes_carried_by_a_warp_match_the_moved_image_and_lose_no_detail()
     own = sig[0][0][inner, inner].mean()
     assert half_pixels[0][0][inner, inner].mean() < 0.75 * own
     assert abs(half_carried[0][0][inner, inner].mean() / own - 1) < 0.02
+
+
+def test_gains_are_smoothed_in_log_and_exact_where_nothing_changes():
+    from facetex.texture import EPS, gain
+
+    rng = np.random.default_rng(2)
+    sigma = rng.uniform(0.001, 0.01, (40, 40)).astype(np.float32)
+    assert np.array_equal(gain(sigma, sigma.copy()), np.ones_like(sigma))  # the fixed point stays exact
+    ratio = (3 * sigma + EPS) / (sigma + EPS)  # varies with sigma: smoothing evens it out in log
+    g = gain(sigma, 3 * sigma)
+    assert np.log(g).std() < 0.5 * np.log(ratio).std()
+    assert abs(np.log(g).mean() - np.log(ratio).mean()) < 0.01  # the log mean is kept
+    raw = gain(sigma, 3 * sigma, smooth=0)
+    assert np.allclose(raw, np.clip(ratio, 1 / 8, 8), rtol=1e-5)
