@@ -330,9 +330,12 @@ def test_a_long_legal_output_name_works(lab, tmp_path):
 
 
 def _slow_average(lab, out: Path):
+    """An average that runs for several seconds (all 102 faces, textured, 8 passes: about 5 s here), so a kill
+    at 0.8 or 1.6 s lands before its output is written."""
     faces = sorted((Path(os.environ.get("FACETEX_DATA", ROOT.parent / "shared" / "data" / "london_neutral"))
-                    ).glob("*_03.jpg"))[:40]
-    return [sys.executable, "-m", "facetex.cli", "average", *map(str, faces), "-o", str(out), "--texture", "-q"]
+                    ).glob("*_03.jpg"))
+    return [sys.executable, "-m", "facetex.cli", "average", *map(str, faces), "-o", str(out), "--texture",
+            "--texture-passes", "8", "-q"]
 
 
 def test_killed_runs_leave_nothing_that_a_later_run_does_not_clean(lab, tmp_path):
