@@ -848,8 +848,8 @@ def _reuse_freed_memory() -> None:
     """Let glibc keep freed large blocks for reuse instead of returning them to the system at once.
 
     facetex allocates and frees many same-sized images (22 MB each at 1350 px). By default glibc maps
-    each fresh from the system and the kernel zero-fills it page by page: a third of a 23-face
-    average's system time (whole command 0.98 -> 0.81 s). Elsewhere (not glibc) this does nothing.
+    each fresh from the system and the kernel zero-fills it page by page: half of a 23-face average's
+    system time (0.29 -> 0.14 s; whole command 0.98 -> 0.80 s). Elsewhere (not glibc) this does nothing.
     """
     global _ALLOCATOR_TUNED
     if _ALLOCATOR_TUNED or not sys.platform.startswith("linux"):
