@@ -33,8 +33,7 @@ from .face import Face, check_compatible, resized, scale_points
 from .options import TextureOptions, WarpOptions
 from .parallel import imap
 from .progress import track
-from .texture import (SigmaSum, face_box, face_mask, match_texture, smoothed_magnitudes, texture_signal,
-                      warped_magnitudes)
+from .texture import SigmaSum, carried_magnitudes, face_box, face_mask, match_texture
 from .warp import Mesh, densify, remap
 from .wavelet import default_levels
 
@@ -193,14 +192,9 @@ class MemberFrame:
             h, w = self.size
             x, y, bw, bh = self.box or (0, 0, w, h)
             # The member is analysed on its own face box: the prototype box's maps land inside it.
-            ox, oy, ow, oh = face_box(face.template, face.layout, self.size, levels) if self.box else (0, 0, w, h)
-            part = own[oy:oy + oh, ox:ox + ow]
-            if part.dtype == np.uint8:
-                part = np.multiply(part, np.float32(1 / 255), dtype=np.float32)
-            own_sigmas = smoothed_magnitudes(texture_signal(part, self.channels), levels)
-            mx = mapx[y:y + bh, x:x + bw] - np.float32(ox)
-            my = mapy[y:y + bh, x:x + bw] - np.float32(oy)
-            sigmas = warped_magnitudes(own_sigmas, mx, my)
+            own_box = face_box(face.template, face.layout, self.size, levels) if self.box else None
+            sigmas = carried_magnitudes(own, mapx[y:y + bh, x:x + bw], mapy[y:y + bh, x:x + bw],
+                                        channels=self.channels, levels=levels, box=own_box)
         return warped, sigmas
 
 

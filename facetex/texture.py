@@ -137,23 +137,32 @@ def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sig
 
 
 def carried_magnitudes(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *, channels: str = "luminance",
-                       levels: int) -> Sigmas:
-    """The smoothed magnitudes of ``image`` (float32 RGB, its own frame) carried through the warp
-    ``(mapx, mapy)``: what every texture target uses in place of the magnitudes of the warped image
-    (see :func:`warped_magnitudes`)."""
-    return warped_magnitudes(smoothed_magnitudes(texture_signal(image, channels), levels), mapx, mapy)
+                       levels: int, box: tuple[int, int, int, int] | None = None, reuse: bool = False) -> Sigmas:
+    """The smoothed magnitudes of ``image`` (its own frame) carried through the warp ``(mapx, mapy)``
+    (source ``(x, y)`` pixels of ``image``): what every texture target uses in place of the magnitudes
+    of the warped image (see :func:`warped_magnitudes`).
+
+    ``box`` ``(x, y, w, h)``: analyse only that part of ``image`` (where the maps land; beyond it
+    they see its edge); ``reuse``: see :func:`own_magnitudes`.
+    """
+    x, y = (0, 0) if box is None else box[:2]
+    box = (0, 0, image.shape[1], image.shape[0]) if box is None else box
+    own = own_magnitudes(image, box, channels=channels, levels=levels, reuse=reuse)
+    if x or y:
+        mapx, mapy = mapx - np.float32(x), mapy - np.float32(y)
+    return warped_magnitudes(own, mapx, mapy)
 
 
 def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channels: str = "luminance",
                    levels: int, reuse: bool = False) -> Sigmas:
     """:func:`smoothed_magnitudes` of ``image[y:y + h, x:x + w]`` for ``box = (x, y, w, h)``.
 
-    ``image`` is float32 RGB ``(H, W, 3)``; ``x`` and ``y`` should be
-    multiples of ``2**levels``, so every level keeps the whole image's
-    samples. With ``reuse``, a read-only image (a prototype decoded once and
-    shared by every item of a job, see
-    :func:`facetex.imageio.read_image_cached`) is analysed once: the last few
-    results are kept.
+    ``image`` is float32 RGB ``(H, W, 3)`` in [0, 1], or uint8 (0-255, as an
+    average's members are read); ``x`` and ``y`` should be multiples of
+    ``2**levels``, so every level keeps the whole image's samples. With
+    ``reuse``, a read-only image (a prototype decoded once and shared by
+    every item of a job, see :func:`facetex.imageio.read_image_cached`) is
+    analysed once: the last few results are kept.
     """
     key = (id(image), tuple(int(v) for v in box), channels, int(levels))
     shared = reuse and not image.flags.writeable
@@ -164,7 +173,10 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
                 _OWN_CACHE[key] = hit  # most recently used last
                 return hit[1]
     x, y, w, h = box
-    sigmas = smoothed_magnitudes(texture_signal(image[y:y + h, x:x + w, :3], channels), levels)
+    part = image[y:y + h, x:x + w, :3]
+    if part.dtype == np.uint8:
+        part = np.multiply(part, np.float32(1 / 255), dtype=np.float32)
+    sigmas = smoothed_magnitudes(texture_signal(part, channels), levels)
     if shared:
         import weakref
 

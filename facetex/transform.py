@@ -29,8 +29,8 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import (Sigmas, blend_target, face_box, face_mask, match_texture, own_magnitudes, shift_target,
-                      warped_magnitudes)
+from .texture import (Sigmas, blend_target, carried_magnitudes, face_box, face_mask, match_texture,
+                      shift_target)
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
 
@@ -166,11 +166,9 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
             face, maps, is_prototype = job
             # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
             # once); the new shape's face mask maps into it, and beyond the mask the gain is 1.
-            x, y, w, h = face_box(face.template, face.layout, face.size, levels)
-            own = own_magnitudes(face.pixels(), (x, y, w, h), channels=topt.channels, levels=levels,
-                                 reuse=is_prototype)
-            mapx, mapy = crop(maps[0]), crop(maps[1])
-            return warped_magnitudes(own, mapx - np.float32(x), mapy - np.float32(y))
+            return carried_magnitudes(face.pixels(), crop(maps[0]), crop(maps[1]), channels=topt.channels,
+                                      levels=levels, box=face_box(face.template, face.layout, face.size, levels),
+                                      reuse=is_prototype)
 
         inputs = [(subject, maps_s, False), (destination, maps_p2, True)] + \
             [(source, maps_p1, True)] * (topt.mode == "relative")
