@@ -550,8 +550,7 @@ def cmd_model_direction(args) -> int:
             f"r {res['r']:.2f}, MAE {res['mae']:.2f} (predicting the mean: {res['mae_mean']:.2f})"
         print(f"  {' + '.join(combo):26s} {fig}")
     model.fit_direction(args.covariate)
-    step = model.along(args.covariate, 1.0, "physical")
-    print(f"  the predictor sees {sum(step[p] @ model.predictors[args.covariate][p] for p in parts):.2f} "
+    print(f"  the predictor sees {model.predictor_sees(args.covariate):.2f} "
           f"of the average difference per unit {args.covariate} ('--along' scales to what it sees)")
     model.save(args.model)
     _report(args, f"stored the {args.covariate} direction of every part in {args.model}")

@@ -237,13 +237,18 @@ class FaceModel:
         d = self.directions[covariate]
         step = float(amount)
         if mode == "perceived":
-            seen = sum(d[p] @ self.predictors[covariate][p] for p in self.parts)
+            seen = self.predictor_sees(covariate)
             if abs(seen) < 1e-12:
                 raise FacetexError(f"the model's predictor does not see the {covariate} direction")
             step /= seen
         elif mode != "physical":
             raise FacetexError(f"unknown direction mode {mode!r} (use perceived or physical)")
         return {p: step * d[p] for p in self.parts}
+
+    def predictor_sees(self, covariate: str) -> float:
+        """How much of the co-variation direction (per unit of ``covariate``) the predictor reads."""
+        d, c = self.directions[covariate], self.predictors[covariate]
+        return float(sum(d[p] @ c[p] for p in self.parts))
 
     def direction_pair(self, covariate: str, amount: float, mode: str = "perceived") -> tuple[Face, Face]:
         """Two rendered faces, the mean and the mean moved by :meth:`along`: a model direction as the
@@ -340,7 +345,7 @@ class FaceModel:
         target = [tuple(moved(np.ascontiguousarray(t)) for t in pair) for pair in target]
         template = Template(points, frame.lines)
         img = match_texture(img, target, mask=face_mask(template, frame.size, layout))
-        return Face(Template(points, self.frame.lines), np.clip(img, 0, 1), layout=layout)
+        return Face(template, np.clip(img, 0, 1), layout=layout)
 
     def variance_rows(self) -> list[tuple]:
         """``(part, PC, variance, percent, cumulative percent)`` for every component."""
