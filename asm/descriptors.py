@@ -26,34 +26,49 @@ CELLS = 4
 CLIP = 0.2
 
 
-def orientation_channels(image: np.ndarray, cell: float) -> np.ndarray:
-    """``(BINS, h, w)`` gradient magnitude soft-binned by orientation, box-smoothed over a cell."""
+def orientation_votes(image: np.ndarray) -> np.ndarray:
+    """``(BINS, h, w)`` gradient magnitude soft-binned by signed orientation (no smoothing).
+
+    Each pixel votes into its two nearest bins, linearly in angle.
+    """
     gx = cv2.Sobel(image, cv2.CV_32F, 1, 0, ksize=3)
     gy = cv2.Sobel(image, cv2.CV_32F, 0, 1, ksize=3)
     mag, ang = cv2.cartToPolar(gx, gy)  # ang in [0, 2 pi)
-    pos = (ang * np.float32(BINS / (2 * np.pi))).ravel()
-    lo = pos.astype(np.intp)
-    frac = pos - lo
-    lo %= BINS
-    mag = mag.ravel()
-    n = mag.size
-    out = np.zeros((BINS, n), np.float32)
-    # Each pixel votes into its two nearest bins: two scatters, no collisions.
-    idx = np.arange(n)
-    out[lo, idx] = (1 - frac) * mag
-    out[(lo + 1) % BINS, idx] = frac * mag
-    out = out.reshape((BINS,) + image.shape)
-    k = max(1, int(round(cell)))
-    for plane in out:
-        cv2.boxFilter(plane, -1, (k, k), dst=plane, normalize=True, borderType=cv2.BORDER_REFLECT_101)
+    pos = ang * np.float32(BINS / (2 * np.pi))
+    out = np.empty((BINS,) + pos.shape, np.float32)
+    d = np.empty_like(pos)
+    for b in range(BINS):  # a triangle of half-width one bin, around the circle: dense, no scatter
+        np.subtract(pos, np.float32(b), out=d)
+        np.abs(d, out=d)
+        np.minimum(d, np.float32(BINS) - d, out=d)
+        np.subtract(np.float32(1), d, out=d)
+        np.maximum(d, 0, out=d)
+        np.multiply(d, mag, out=out[b])
     return out
 
 
-def describe(channels: np.ndarray, points: np.ndarray, cell: float) -> np.ndarray:
-    """Descriptors ``(n, CELLS * CELLS * BINS + 1)`` (last entry a constant 1, the bias) at ``points``."""
-    off = (np.arange(CELLS) - (CELLS - 1) / 2) * cell
+def orientation_channels(image: np.ndarray | None, cell: float, votes: np.ndarray | None = None) -> np.ndarray:
+    """``(BINS, h, w)`` :func:`orientation_votes` box-smoothed over a cell.
+
+    ``votes``: the image's votes, if already computed (stages with other cell
+    sizes on the same frame share them).
+    """
+    votes = orientation_votes(image) if votes is None else votes
+    out = np.empty_like(votes)
+    k = max(1, int(round(cell)))
+    for src, dst in zip(votes, out):
+        cv2.boxFilter(src, -1, (k, k), dst=dst, normalize=True, borderType=cv2.BORDER_REFLECT_101)
+    return out
+
+
+def describe(channels: np.ndarray, points: np.ndarray, cell: float, cells: int = CELLS) -> np.ndarray:
+    """Descriptors ``(n, cells * cells * BINS + 1)`` (last entry a constant 1, the bias) at ``points``.
+
+    ``cells x cells`` cells of ``cell`` canonical pixels, centred on each point.
+    """
+    off = (np.arange(cells) - (cells - 1) / 2) * cell
     gy, gx = np.meshgrid(off, off, indexing="ij")
-    pos = points[:, None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1)[None]  # (n, C*C, 2)
+    pos = points[:, None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1)[None]  # (n, c*c, 2)
     _, h, w = channels.shape
     x = np.clip(pos[..., 0], 0, w - 1.001)
     y = np.clip(pos[..., 1], 0, h - 1.001)
@@ -62,7 +77,7 @@ def describe(channels: np.ndarray, points: np.ndarray, cell: float) -> np.ndarra
     flat = channels.reshape(BINS, -1)
     i00 = y0 * w + x0
     v = (flat[:, i00] * ((1 - fx) * (1 - fy)) + flat[:, i00 + 1] * (fx * (1 - fy))
-         + flat[:, i00 + w] * ((1 - fx) * fy) + flat[:, i00 + w + 1] * (fx * fy))  # (BINS, n, C*C)
+         + flat[:, i00 + w] * ((1 - fx) * fy) + flat[:, i00 + w + 1] * (fx * fy))  # (BINS, n, c*c)
     d = v.transpose(1, 2, 0).reshape(len(points), -1)
     d /= np.linalg.norm(d, axis=1, keepdims=True) + 1e-6
     np.minimum(d, CLIP, out=d)
@@ -76,28 +91,72 @@ class RegressionModel:
 
     ``weights`` is ``(n, d, 2)``: the displacement of point ``i`` is
     ``describe(...)[i] @ weights[i]`` (canonical pixels). ``cell`` is the
-    descriptor's cell size in canonical pixels.
+    descriptor's cell size in canonical pixels; the descriptor has
+    ``cells x cells`` cells, so ``d = cells**2 * BINS + 1``.
     """
 
     weights: np.ndarray
     cell: float
 
+    @property
+    def cells(self) -> int:
+        return int(round(np.sqrt((self.weights.shape[1] - 1) / BINS)))
+
     def displacements(self, canon: np.ndarray, points: np.ndarray, channels: np.ndarray | None = None) -> np.ndarray:
         """Predicted moves ``(n, 2)`` of ``points`` in the canonical image ``canon`` (or its precomputed
         :func:`orientation_channels`)."""
         channels = orientation_channels(canon, self.cell) if channels is None else channels
-        return np.einsum("nd,ndk->nk", describe(channels, points, self.cell), self.weights)
+        return np.einsum("nd,ndk->nk", describe(channels, points, self.cell, self.cells), self.weights)
+
+
+class RidgeSums:
+    """Per-point sufficient statistics of a ridge regression, accumulated a batch at a time.
+
+    Memory is ``n d^2`` (float32) whatever the number of samples, so a cascade stage can
+    learn from many perturbed frames without holding their descriptors.
+    Batches are pooled to :attr:`POOL` samples before the products: BLAS is an
+    order of magnitude faster on ``(d, 256) @ (256, d)`` than on 16 samples.
+    """
+
+    POOL = 256
+
+    def __init__(self):
+        self.xtx = self.xty = None
+        self._pending: list = []
+
+    def add(self, descriptors: np.ndarray, displacements: np.ndarray) -> None:
+        """Add a batch: ``descriptors`` ``(N, n, d)``, ``displacements`` ``(N, n, 2)``."""
+        self._pending.append((np.asarray(descriptors, np.float32), np.asarray(displacements, np.float32)))
+        if sum(len(x) for x, _ in self._pending) >= self.POOL:
+            self._flush()
+
+    def _flush(self) -> None:
+        if not self._pending:
+            return
+        X = np.concatenate([x for x, _ in self._pending]).transpose(1, 0, 2)  # (n, N, d)
+        Y = np.concatenate([y for _, y in self._pending]).transpose(1, 0, 2)
+        self._pending = []
+        Xt = X.transpose(0, 2, 1)
+        xtx, xty = Xt @ X, Xt @ Y
+        if self.xtx is None:
+            self.xtx, self.xty = xtx, xty
+        else:
+            self.xtx += xtx
+            self.xty += xty
+
+    def solve(self, cell: float, ridge: float = 1.0) -> RegressionModel:
+        """The per-point ridge solution (the bias, the descriptor's last entry, is not shrunk)."""
+        self._flush()
+        d = self.xtx.shape[-1]
+        a = self.xtx.astype(np.float64)
+        diag = np.arange(d - 1)  # not the bias, the descriptor's last entry
+        a[:, diag, diag] += ridge
+        return RegressionModel(np.linalg.solve(a, self.xty.astype(np.float64)).astype(np.float32), float(cell))
 
 
 def fit_regression(descriptors: np.ndarray, displacements: np.ndarray, cell: float,
                    ridge: float = 1.0) -> RegressionModel:
     """Ridge regression per point: ``descriptors`` ``(N, n, d)`` -> ``displacements`` ``(N, n, 2)``."""
-    X = descriptors.transpose(1, 0, 2).astype(np.float64)  # (n, N, d)
-    Y = displacements.transpose(1, 0, 2).astype(np.float64)
-    d = X.shape[2]
-    reg = ridge * np.eye(d)
-    reg[-1, -1] = 0.0  # do not shrink the bias
-    Xt = X.transpose(0, 2, 1)
-    XtX = Xt @ X + reg  # batched matmul runs on BLAS (einsum here does not)
-    XtY = Xt @ Y
-    return RegressionModel(np.linalg.solve(XtX, XtY).astype(np.float32), float(cell))
+    sums = RidgeSums()
+    sums.add(descriptors, displacements)
+    return sums.solve(cell, ridge)

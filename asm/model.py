@@ -37,6 +37,16 @@ class Settings:
     per-point displacement regression, :mod:`asm.descriptors`); ``cell`` is
     the hog cell size and ``perturbations`` the training samples per face and
     level for the regressors.
+
+    ``cascade`` lists the refining stages that follow the levels, each
+    ``(cell, cells)``: a regressor in the finest frame with ``cells x cells``
+    cells of ``cell`` pixels, trained on the residuals the stages before it
+    leave (``cascade_perturbations`` frames per face, perturbed by
+    ``cascade_spread`` of the levels' pose and shape perturbations plus
+    ``cascade_jitter`` pixels per point; ridge ``cascade_ridge``). They move
+    every point freely, off the shape model: its modes cannot hold a face's
+    fine detail (London split: the best 95 %-variance fit of the true shape
+    is already 0.019 inner-face NME).
     """
 
     appearance: str = "hog"
@@ -53,18 +63,25 @@ class Settings:
     perturbations: int = 6
     ridge: float = 1.0
     quality_folds: int = 2  # held-out folds for learning the fit-quality score (0: none)
-    refine: int = 1  # iterations of the cascade's last stage, at the finest level (hog; 0: none)
-    refine_spread: float = 0.2  # that stage's training perturbations, relative to the others'
+    cascade: tuple = ((8.0, 6), (5.0, 6), (4.0, 8))  # refining stages (cell, cells), hog only; () for none
+    cascade_perturbations: int = 6
+    cascade_spread: float = 0.3
+    cascade_jitter: float = 2.0
+    cascade_ridge: float = 10.0
 
     def to_dict(self) -> dict:
         d = dict(self.__dict__)
         d["iterations"] = list(self.iterations)
+        d["cascade"] = [list(c) for c in self.cascade]
         return d
 
     @classmethod
     def from_dict(cls, d: dict) -> "Settings":
         d = dict(d)
         d["iterations"] = tuple(d.get("iterations", cls.iterations))
+        if "cascade" not in d:  # a model from before the cascade: at most one refining stage (stored as rf_*)
+            d["cascade"] = ()
+        d["cascade"] = tuple((float(c), int(n)) for c, n in d["cascade"])
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
 
@@ -97,7 +114,7 @@ class ASMModel:
     init_offset: np.ndarray
     training: dict = field(default_factory=dict)
     quality: object = None  # asm.quality.QualityModel: the expected NME of a fit, or None
-    refiner: object = None  # RegressionModel of the cascade's last stage (finest frame), or None
+    cascade: list = field(default_factory=list)  # RegressionModel per refining stage (finest frame)
 
     def level_scale(self, level: int) -> float:
         """Canonical pixels per model unit at ``level`` (0 = finest)."""
@@ -129,9 +146,8 @@ class ASMModel:
         arrays.update(self.shape.to_arrays())
         if self.quality is not None:
             arrays.update(self.quality.to_arrays())
-        if self.refiner is not None:
-            arrays.update({"rf_weights": self.refiner.weights.astype(np.float16),
-                           "rf_cell": np.array(self.refiner.cell)})
+        for k, stage in enumerate(self.cascade):
+            arrays.update({f"c{k}_weights": stage.weights.astype(np.float16), f"c{k}_cell": np.array(stage.cell)})
         for k, p in enumerate(self.profiles):
             if isinstance(p, RegressionModel):
                 arrays.update({f"r{k}_weights": p.weights.astype(np.float16), f"r{k}_cell": np.array(p.cell)})
@@ -188,8 +204,14 @@ class ASMModel:
             raise ValueError("initial pose entries are malformed")
         from .quality import QualityModel
 
+        cascade = []
+        for k in range(len(settings.cascade)):
+            w = a[f"c{k}_weights"].astype(np.float32)
+            if w.ndim != 3 or w.shape[0] != n:
+                raise ValueError(f"cascade stage {k} does not match the layout's {n} points")
+            cascade.append(RegressionModel(w, float(a[f"c{k}_cell"])))
+        if "rf_weights" in a and not cascade:  # an older model's single refining stage
+            cascade.append(RegressionModel(a["rf_weights"].astype(np.float32), float(a["rf_cell"])))
         return cls(layout=layout, shape=shape, profiles=profiles, settings=settings,
                    init_scale=float(a["init_scale"]), init_offset=offset, training=json.loads(str(a["training"])),
-                   quality=QualityModel.from_arrays(a),
-                   refiner=RegressionModel(a["rf_weights"].astype(np.float32), float(a["rf_cell"]))
-                   if "rf_weights" in a else None)
+                   quality=QualityModel.from_arrays(a), cascade=cascade)

@@ -49,7 +49,8 @@ def diagnose(model, pyramid, state: dict, points: np.ndarray, confirmed: bool) -
 
     ``state`` is what :func:`asm.search.search` recorded (the final shape
     parameters and pose, the last frame); the finest level's regressors are
-    asked once more, at the converged points, where each point should go.
+    asked once more, at the final ``points`` (``(n, 2)`` x, y pixels), where
+    each point should go.
     """
     from facetex import alignment as align
 
@@ -59,13 +60,12 @@ def diagnose(model, pyramid, state: dict, points: np.ndarray, confirmed: bool) -
     b, pose = state["b"], state["pose"]
     scale, centre, size = model.frame(0)
     if state.get("level") == 0 and "channels" in state:
-        # The last iteration's frame, a fraction of a pixel from the final pose: reuse its channels.
+        # The last frame, a fraction of a pixel from the final pose (or at it): reuse its channels.
         canon, channels = state["canon"], state["channels"]
-        pts_c = to_canonical(align.apply(align.invert(state["frame_pose"]), align.apply(pose, model.shape.shape(b))),
-                             scale, centre)
+        pts_c = to_canonical(align.apply(align.invert(state["frame_pose"]), points), scale, centre)
     else:
         canon, channels = canonical_image(pyramid, pose, scale, size, centre), None
-        pts_c = to_canonical(model.shape.shape(b), scale, centre)
+        pts_c = to_canonical(align.apply(align.invert(pose), points), scale, centre)
     sugg, _ = suggest(model, 0, canon, pts_c, channels=channels)
     per_point = np.hypot(*(sugg - pts_c).T) / model.settings.ipd
     i, j = model.layout.pupils
@@ -176,7 +176,8 @@ def calibrate(faces, layout, settings, workers=None, progress=False, folds: int 
     from .train import train
 
     faces = list(faces)
-    quiet = dataclasses.replace(settings, quality_folds=0, perturbations=max(2, settings.perturbations // 2))
+    quiet = dataclasses.replace(settings, quality_folds=0, perturbations=max(2, settings.perturbations // 2),
+                                cascade_perturbations=max(2, settings.cascade_perturbations // 2))
     jobs = []
     for k in range(folds):
         held = [f for i, f in enumerate(faces) if i % folds == k]

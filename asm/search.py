@@ -13,8 +13,11 @@ from coarse to fine, iterate:
 3. fit pose and shape parameters to the suggestions
    (:meth:`asm.shape_model.ShapeModel.fit`), with the parameters constrained;
 
-until few points move or the level's iteration budget is spent. Points are
-``(x, y)`` image pixels, origin top-left.
+until few points move or the level's iteration budget is spent. Then the
+refining cascade (:func:`refine`), in the finest frame of the final pose,
+moves every point off the shape model by a sequence of regressors, each
+trained on what the ones before it leave. Points are ``(x, y)`` image
+pixels, origin top-left.
 """
 
 from __future__ import annotations
@@ -26,7 +29,7 @@ import numpy as np
 from facetex import alignment as align
 
 from .appearance import normals, profiles_1d, profiles_2d
-from .descriptors import RegressionModel, orientation_channels
+from .descriptors import RegressionModel, orientation_channels, orientation_votes
 from .frame import canonical_image, from_canonical, grey_pyramid, to_canonical
 from .model import ASMModel
 
@@ -51,8 +54,9 @@ def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray
     """Best nearby position of every point in the canonical frame, and its cost.
 
     The cost is the Mahalanobis distance of the chosen profile (profile
-    models) or the length of the predicted move (regression models).
-    ``regressor``: this one instead of the level's (the cascade's refining stage).
+    models) or the length of the predicted move (regression models), which
+    is capped at the search range (``settings.search`` pixels).
+    ``regressor``: this one instead of the level's (a cascade stage).
     ``channels``: the canonical image's orientation channels, if already computed;
     ``keep`` receives the ones used.
     """
@@ -97,24 +101,47 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
     b = np.zeros(model.shape.n_modes)
     levels = range(model.settings.levels - 1, -1, -1) if levels is None else levels
     mean_cost = float("inf")
-    stages = [(level, model.settings.iterations[model.settings.levels - 1 - level], None) for level in levels]
-    if model.refiner is not None and model.settings.refine and 0 in levels:
-        stages.append((0, model.settings.refine, model.refiner))  # the cascade's last stage
-    for level, iterations, regressor in stages:
+    for level in levels:
         scale, centre, size = model.frame(level)
-        for _ in range(iterations):
+        for _ in range(model.settings.iterations[model.settings.levels - 1 - level]):
             x_model = model.shape.shape(b)
             canon = canonical_image(pyr, pose, scale, size, centre)
             pts_c = to_canonical(x_model, scale, centre)
             seen: dict = {}
-            sugg_c, cost = suggest(model, level, canon, pts_c, regressor, keep=seen)
+            sugg_c, cost = suggest(model, level, canon, pts_c, keep=seen)
             moved = np.hypot(*(sugg_c - pts_c).T)
             target = align.apply(pose, from_canonical(sugg_c, scale, centre))
             frame_pose = pose
             b, pose = model.shape.fit(target, b=b)
             mean_cost = float(cost.mean())
-            if regressor is None and np.mean(moved <= 1.0) >= 0.9:
+            if np.mean(moved <= 1.0) >= 0.9:
                 break
-    if state is not None:  # and the last iteration's frame, which the fit-quality score reuses
+    points = align.apply(pose, model.shape.shape(b))
+    if model.cascade and 0 in levels:
+        points, seen = refine(model, pyr, pose, b)
+        level, canon, frame_pose = 0, seen.pop("canon"), pose
+    if state is not None:  # and the last frame, which the fit-quality score reuses
         state.update(b=b, pose=pose, level=level, canon=canon, frame_pose=frame_pose, **seen)
-    return align.apply(pose, model.shape.shape(b)), mean_cost
+    return points, mean_cost
+
+
+def refine(model: ASMModel, pyramid: list, pose, b: np.ndarray) -> tuple[np.ndarray, dict]:
+    """The refining cascade from the shape-model fit ``(pose, b)``: ``(points (n, 2), frame)``.
+
+    Every stage reads the same frame (the finest, at ``pose``); the stages'
+    orientation channels share one set of votes. ``frame`` holds the
+    canonical image ``canon`` and, when a stage's cell size is the finest level's,
+    its ``channels`` and ``cell`` (the fit-quality score reuses them).
+    """
+    scale, centre, size = model.frame(0)
+    canon = canonical_image(pyramid, pose, scale, size, centre)
+    pts = to_canonical(model.shape.shape(b), scale, centre)
+    votes = orientation_votes(canon)
+    frame = {"canon": canon}
+    finest = model.profiles[0]
+    for stage in model.cascade:
+        channels = orientation_channels(None, stage.cell, votes)
+        if isinstance(finest, RegressionModel) and stage.cell == finest.cell:
+            frame.update(channels=channels, cell=stage.cell)
+        pts, _ = suggest(model, 0, canon, pts, stage, channels)
+    return align.apply(pose, from_canonical(pts, scale, centre)), frame

@@ -8,7 +8,11 @@
    level; with the gradient-histogram model (the default), descriptors at
    randomly perturbed poses -> a ridge regression per point and level from
    descriptor to displacement (:mod:`asm.descriptors`).
-3. The face detector run on every training image -> the average relation
+3. With the gradient-histogram model, the refining cascade (Settings.cascade):
+   stage by stage, the finest frame of every face at small random
+   perturbations, moved by the stages already trained -> a ridge regression
+   per point from the descriptor there to the remaining displacement.
+4. The face detector run on every training image -> the average relation
    between the detector's box and the true pose (scale and offset), used to
    initialise the search.
 
@@ -31,7 +35,7 @@ from facetex.parallel import imap
 from facetex.progress import track
 
 from .appearance import fit_profile_model, normals, profiles_1d, profiles_2d
-from .descriptors import describe, fit_regression, orientation_channels
+from .descriptors import RidgeSums, describe, fit_regression, orientation_channels
 from .detect import detect_faces
 from .frame import canonical_image, grey_pyramid, pose_scale, to_canonical
 from .model import ASMModel, Settings
@@ -85,10 +89,6 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     hog = settings.appearance == "hog"
     if settings.appearance not in ("hog", "profile"):
         raise FacetexError(f"unknown appearance model {settings.appearance!r} (use hog or profile)")
-    # A cascade's last stage: once the levels have brought the estimate close, a regressor trained
-    # on small perturbations only refines it (London split, inner face: NME 0.0264 -> 0.0253).
-    refine = int(hog and settings.refine > 0)
-
     def descriptors(job):
         k, face = job
         rng = np.random.default_rng(k)
@@ -101,13 +101,11 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
             pyr = grey_pyramid(image)
             pose = align.similarity_fit(shape.mean, pts)
             per_level = []
-            for level in range(settings.levels + refine):
-                # the last entry: the cascade's refining stage, in the finest frame
-                scale, centre, size = model.frame(level if level < settings.levels else 0)
+            for level in range(settings.levels):
+                scale, centre, size = model.frame(level)
                 if hog:
-                    spread = settings.refine_spread if level == settings.levels else 1.0
                     per_level.append(_regression_samples(pyr, pose, pts, shape.mean, scale, centre, size,
-                                                         settings, rng, unit, spread))
+                                                         settings, rng, unit))
                     continue
                 canon = canonical_image(pyr, pose, scale, size, centre)
                 c = to_canonical(align.apply(align.invert(pose), pts), scale, centre)
@@ -128,11 +126,9 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
             profiles.append(fit_regression(a, b, settings.cell, settings.ridge))
         else:
             profiles.append(fit_profile_model(a, b, settings.half, has_normal))
-    if refine:
-        a = np.concatenate([lv[settings.levels][0] for sample, _ in per_face for lv in sample])
-        b = np.concatenate([lv[settings.levels][1] for sample, _ in per_face for lv in sample])
-        model.refiner = fit_regression(a, b, settings.cell, settings.ridge)
     model.profiles = profiles
+    if hog and settings.cascade:
+        model.cascade = _train_cascade(model, faces, mirror, unit, workers, progress)
 
     inits = np.array([d for _, d in per_face if d is not None])
     if len(inits) == 0:
@@ -149,29 +145,99 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     return model
 
 
-def _regression_samples(pyr, pose, pts, mean, scale, centre, size, settings: Settings, rng, unit: float,
-                        spread: float = 1.0):
+def _train_cascade(model: ASMModel, faces: Sequence[Face], mirror: bool, unit: float, workers, progress) -> list:
+    """The refining stages, each fitted to the residuals the stages before it leave.
+
+    The perturbed frames are drawn once and kept (8-bit), with the current
+    points and the last stage's descriptors (float16): a stage's moves are
+    then one product per frame, and every stage reads its frames once. The
+    regressions accumulate sums (:class:`RidgeSums`).
+    """
+    st = model.settings
+    layout = model.layout
+    scale, centre, size = model.frame(0)
+    stages: list = []
+    kept: list = [None] * len(faces)  # per face: frames (F, h, w) uint8, truth, current points, descriptors
+
+    def draw(k: int, face: Face):
+        rng = np.random.default_rng([k, 7])
+        img = face.pixels()
+        views = [(img, face.points)]
+        if mirror:
+            views.append((np.ascontiguousarray(img[:, ::-1]), mirror_points(face.points, img.shape[1], layout)))
+        canons, truths, starts = [], [], []
+        for image, pts in views:
+            pyr = grey_pyramid(image)
+            pose = align.similarity_fit(model.shape.mean, pts)
+            for _ in range(st.cascade_perturbations):
+                p_pose, truth, start = _perturbed(pose, pts, model.shape.mean, scale, centre, rng, unit,
+                                                  st.cascade_spread, st.cascade_jitter)
+                canon = canonical_image(pyr, p_pose, scale, size, centre)
+                canons.append(np.clip(canon * 255 + 0.5, 0, 255).astype(np.uint8))
+                truths.append(truth)
+                starts.append(start)
+        return np.stack(canons), np.stack(truths), np.stack(starts)
+
+    def stage_samples(k: int):
+        cell, cells = st.cascade[len(stages)]
+        if kept[k] is None:
+            canons, truth, cur = draw(k, faces[k])
+        else:
+            canons, truth, cur, X = kept[k]
+            last = stages[-1]
+            for f in range(len(cur)):
+                cur[f] = cur[f] + _capped(np.einsum("nd,ndk->nk", X[f].astype(np.float32), last.weights), st.search)
+        X = np.stack([describe(orientation_channels(c.astype(np.float32) / np.float32(255), cell), p, cell, cells)
+                      for c, p in zip(canons, cur)])
+        kept[k] = (canons, truth, cur, X.astype(np.float16))
+        return X, truth - cur
+
+    for k, (cell, _) in enumerate(st.cascade):
+        sums = RidgeSums()
+        for X, Y in track(imap(stage_samples, range(len(faces)), workers), len(faces), f"cascade {k + 1}", progress):
+            sums.add(X, Y)
+        stages.append(sums.solve(cell, st.cascade_ridge))
+    return stages
+
+
+def _capped(move: np.ndarray, limit: float) -> np.ndarray:
+    """``(n, 2)`` moves shortened to at most ``limit`` pixels each, as the search does."""
+    length = np.hypot(move[:, 0], move[:, 1])
+    return move * np.minimum(1.0, limit / np.maximum(length, 1e-9))[:, None]
+
+
+def _perturbed(pose, pts, mean, scale, centre, rng, unit: float, spread: float, jitter: float):
+    """A randomly perturbed frame pose, the true points in it and a perturbed start (canonical pixels).
+
+    The pose is perturbed (scale, rotation, shift) as the search's estimate
+    would be, and the start lies a random fraction (up to ``spread``) of the
+    way from the truth to the mean shape, plus ``jitter`` pixels of noise per
+    point. ``unit`` is the mean shape's inter-pupil distance (model units).
+    """
+    ang = rng.normal(0, np.radians(4) * spread)
+    k = np.exp(rng.normal(0, 0.05 * spread))
+    R = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
+    shift = rng.normal(0, 0.03 * spread, 2) * unit
+    p_pose = (pose[0] @ R, pose[1] + pose[0] @ shift)
+    truth = to_canonical(align.apply(align.invert(p_pose), pts), scale, centre)
+    start = to_canonical(mean, scale, centre)
+    alpha = rng.uniform(0, spread)
+    return p_pose, truth, truth + alpha * (start - truth) + rng.normal(0, jitter, truth.shape)
+
+
+def _regression_samples(pyr, pose, pts, mean, scale, centre, size, settings: Settings, rng, unit: float):
     """Training pairs (descriptor at a displaced position, displacement back to the truth).
 
     The frame's pose is perturbed (scale, rotation, shift) as the search's
     estimate would be, and each point starts a random fraction of the way
     from the truth to the mean shape, plus jitter: the regressors learn the
     whole range from the detector's initial guess to convergence. ``unit`` is
-    the mean shape's inter-pupil distance (model units); ``spread`` scales
-    every perturbation (the finest level's are small).
+    the mean shape's inter-pupil distance (model units).
     """
     descs, moves = [], []
     for _ in range(settings.perturbations):
-        ang = rng.normal(0, np.radians(4) * spread)
-        k = np.exp(rng.normal(0, 0.05 * spread))
-        R = k * np.array([[np.cos(ang), -np.sin(ang)], [np.sin(ang), np.cos(ang)]])
-        shift = rng.normal(0, 0.03 * spread, 2) * unit
-        p_pose = (pose[0] @ R, pose[1] + pose[0] @ shift)
+        p_pose, truth, current = _perturbed(pose, pts, mean, scale, centre, rng, unit, 1.0, 1.0)
         canon = canonical_image(pyr, p_pose, scale, size, centre)
-        truth = to_canonical(align.apply(align.invert(p_pose), pts), scale, centre)
-        start = to_canonical(mean, scale, centre)
-        alpha = rng.uniform(0, spread)
-        current = truth + alpha * (start - truth) + rng.normal(0, 1.0, truth.shape)
         channels = orientation_channels(canon, settings.cell)
         descs.append(describe(channels, current, settings.cell))
         moves.append(truth - current)

@@ -77,6 +77,35 @@ def test_fit_constrains_the_parameters():
 
 # ------------------------------------------------------------------ profiles
 
+def test_ridge_sums_pooled_in_batches_recover_planted_weights():
+    from asm.descriptors import RidgeSums
+
+    rng = np.random.default_rng(3)
+    n, d = 5, 9
+    W = rng.normal(size=(n, d, 2))
+    sums = RidgeSums()
+    for size in (7, 300, 1, 50):  # batches below and above the pool size
+        X = rng.normal(size=(size, n, d)).astype(np.float32)
+        X[..., -1] = 1.0  # the bias entry, which the ridge does not shrink
+        sums.add(X, np.einsum("Nnd,ndk->Nnk", X, W))
+    fit = sums.solve(cell=4.0, ridge=1e-6)
+    assert fit.cell == 4.0
+    assert np.abs(fit.weights - W).max() < 1e-3
+
+
+def test_orientation_votes_of_a_ramp_fall_in_one_bin_and_keep_the_magnitude():
+    from asm.descriptors import BINS, orientation_votes
+
+    x = np.arange(40, dtype=np.float32)
+    ramp = np.tile(0.01 * x, (30, 1))  # brightness rises to the right: gradient angle 0
+    v = orientation_votes(ramp)[:, 5:-5, 5:-5]
+    assert v.shape[0] == BINS
+    assert np.allclose(v[0], 0.08, atol=1e-5)  # Sobel: 8 x the per-pixel step
+    assert np.abs(v[1:]).max() < 1e-6
+    falling = orientation_votes(ramp[:, ::-1].copy())[:, 5:-5, 5:-5]  # the opposite (signed) direction
+    assert np.allclose(falling[BINS // 2], 0.08, atol=1e-5) and np.abs(falling[0]).max() < 1e-6
+
+
 def test_sample_lines_is_bilinear_on_a_ramp():
     ramp = np.tile(np.arange(100, dtype=np.float32), (50, 1))  # value = x
     s = sample_lines(ramp, np.array([[10.25, 20.0]]), np.array([[0.5, 0.0]]), 5)
@@ -139,8 +168,9 @@ def test_model_file_roundtrip_without_pickle(split_model, test_faces, tmp_path):
     a, b = asm.delineate(img, split_model).points, asm.delineate(img, again).points
     assert np.abs(a - b).max() < 0.05  # float16 storage of the regressors
     assert path.stat().st_size < 5e6
-    # the refining stage and the fit-quality score travel with the model
-    assert again.refiner is not None and again.refiner.weights.shape == split_model.refiner.weights.shape
+    # the refining cascade and the fit-quality score travel with the model
+    assert len(again.cascade) == len(split_model.settings.cascade) > 0
+    assert [(c.cell, c.cells) for c in again.cascade] == [tuple(c) for c in split_model.settings.cascade]
     fa, fb = asm.fit_faces(img, split_model)[0], asm.fit_faces(img, again)[0]
     assert np.isfinite(fa.expected_nme) and abs(fa.expected_nme - fb.expected_nme) < 0.02 * fa.expected_nme
 
@@ -163,13 +193,13 @@ def test_london_split_accuracy(split_model, test_faces):
     report = evaluate(preds, {f.name: f.points for f in test_faces}, split_model.layout)
     print("\n".join(report.lines()))
     assert len(report.per_face) == 20
-    assert report.mean <= 0.042  # reached 0.0398
-    assert report.per_face.max() <= 0.07  # reached 0.059
+    assert report.mean <= 0.038  # reached 0.0360 (0.0398 before the refining cascade)
+    assert report.per_face.max() <= 0.065  # reached 0.053
     assert set(report.per_region) >= {"eyes", "brows", "nose", "mouth", "outline"}
     lay = split_model.layout
     inner = sorted({i for k, v in lay.regions.items() if k != "outline" for i in v})
     inner_nme = np.mean([nme(preds[f.name], f.points, lay.pupils, inner) for f in test_faces])
-    assert inner_nme <= 0.027, inner_nme  # reached 0.0253 on the 134 inner-face points
+    assert inner_nme <= 0.023, inner_nme  # reached 0.0216 on the 134 inner-face points (0.0253 before)
 
 
 @pytest.mark.parametrize("kind", ["rotated", "small"])
