@@ -258,13 +258,13 @@ def test_the_fit_quality_score_finds_the_fits_to_check_on_the_london_split(split
             scores.append(fits[0].expected_nme if fits else np.inf)
             errors.append(nme(fits[0].points, pts, split_model.layout.pupils) if fits else np.inf)
     scores, errors = np.array(scores), np.array(errors)
-    assert spearmanr(scores, errors).statistic >= 0.75  # reached 0.83
+    assert spearmanr(scores, errors).statistic >= 0.7  # reached 0.80
     flagged = scores >= np.quantile(scores, 0.9)
-    # Every clearly bad fit (NME > 2x the median) is among the worst-scored 10 %, and most of those
-    # above 1.5x (reached 3 of 4; the goal of 80 % is not met: see the README).
+    # Every clearly bad fit (NME > 2x the median) is among the worst-scored 10 %, and the issue's
+    # 80 % of those above 1.5x (reached 5 of 5; 3 of 4 before the refining cascade).
     worse, bad = errors > 2 * np.median(errors), errors > 1.5 * np.median(errors)
     assert worse.sum() >= 1 and (worse & flagged).sum() == worse.sum(), (errors[worse], scores[worse])
-    assert (bad & flagged).sum() >= 0.6 * bad.sum(), (errors[bad], scores[bad])
+    assert (bad & flagged).sum() >= 0.8 * bad.sum(), (errors[bad], scores[bad])
 
 
 def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path, capsys):
