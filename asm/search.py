@@ -64,7 +64,10 @@ def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray
     st = model.settings
     if isinstance(prof, RegressionModel):
         if channels is None:
-            channels = orientation_channels(canon, prof.cell)
+            votes = orientation_votes(canon)
+            channels = orientation_channels(None, prof.cell, votes)
+            if keep is not None:
+                keep["votes"] = votes
         if keep is not None:
             keep.update(channels=channels, cell=prof.cell)
         move = prof.displacements(canon, points_c, channels)
@@ -117,31 +120,29 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
             if np.mean(moved <= 1.0) >= 0.9:
                 break
     points = align.apply(pose, model.shape.shape(b))
-    if model.cascade and 0 in levels:
-        points, seen = refine(model, pyr, pose, b)
-        level, canon, frame_pose = 0, seen.pop("canon"), pose
+    if model.cascade and level == 0 and "votes" in seen:
+        points = refine(model, canon, frame_pose, points, seen)
     if state is not None:  # and the last frame, which the fit-quality score reuses
+        seen.pop("votes", None)
         state.update(b=b, pose=pose, level=level, canon=canon, frame_pose=frame_pose, **seen)
     return points, mean_cost
 
 
-def refine(model: ASMModel, pyramid: list, pose, b: np.ndarray) -> tuple[np.ndarray, dict]:
-    """The refining cascade from the shape-model fit ``(pose, b)``: ``(points (n, 2), frame)``.
+def refine(model: ASMModel, canon: np.ndarray, frame_pose, points: np.ndarray, seen: dict) -> np.ndarray:
+    """The refining cascade from the shape-model fit ``points`` (``(n, 2)`` x, y image pixels).
 
-    Every stage reads the same frame (the finest, at ``pose``); the stages'
-    orientation channels share one set of votes. ``frame`` holds the
-    canonical image ``canon`` and, when a stage's cell size is the finest level's,
-    its ``channels`` and ``cell`` (the fit-quality score reuses them).
+    Every stage reads the finest level's last frame (``canon``, taken at
+    ``frame_pose``, a fraction of a pixel from the final pose: the stages are
+    trained on frames perturbed more than that), and the stages' orientation
+    channels share its ``seen["votes"]`` (and its ``seen["channels"]`` where
+    the cell sizes agree).
     """
-    scale, centre, size = model.frame(0)
-    canon = canonical_image(pyramid, pose, scale, size, centre)
-    pts = to_canonical(model.shape.shape(b), scale, centre)
-    votes = orientation_votes(canon)
-    frame = {"canon": canon}
-    finest = model.profiles[0]
+    scale, centre, _ = model.frame(0)
+    pts = to_canonical(align.apply(align.invert(frame_pose), points), scale, centre)
     for stage in model.cascade:
-        channels = orientation_channels(None, stage.cell, votes)
-        if isinstance(finest, RegressionModel) and stage.cell == finest.cell:
-            frame.update(channels=channels, cell=stage.cell)
+        if stage.cell == seen.get("cell"):
+            channels = seen["channels"]
+        else:
+            channels = orientation_channels(None, stage.cell, seen["votes"])
         pts, _ = suggest(model, 0, canon, pts, stage, channels)
-    return align.apply(pose, from_canonical(pts, scale, centre)), frame
+    return align.apply(frame_pose, from_canonical(pts, scale, centre))
