@@ -175,6 +175,23 @@ def test_model_file_roundtrip_without_pickle(split_model, test_faces, tmp_path):
     assert np.isfinite(fa.expected_nme) and abs(fa.expected_nme - fb.expected_nme) < 0.02 * fa.expected_nme
 
 
+def test_a_model_file_from_before_the_cascade_loads_its_single_refining_stage(split_model, test_faces, tmp_path):
+    import json
+
+    split_model.save(tmp_path / "new.npz")
+    with np.load(tmp_path / "new.npz", allow_pickle=False) as z:
+        a = {k: z[k] for k in z.files if not k.startswith("c")}
+    settings = json.loads(str(a["settings"]))
+    del settings["cascade"]
+    a["settings"] = np.array(json.dumps(settings))
+    a["rf_weights"], a["rf_cell"] = split_model.cascade[-1].weights.astype(np.float16), np.array(4.0)
+    np.savez(tmp_path / "old.npz", **a)
+    old = asm.load_model(tmp_path / "old.npz")
+    assert len(old.cascade) == 1 and old.cascade[0].cells == 8 and old.cascade[0].cell == 4.0
+    face = test_faces[2]
+    assert nme(asm.delineate(face.pixels(), old).points, face.points, PUPILS) < 0.06
+
+
 def test_search_converges_from_a_displaced_start(split_model, test_faces):
     face = test_faces[1]
     truth = face.points
