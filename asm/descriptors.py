@@ -109,6 +109,13 @@ class RegressionModel:
         return np.einsum("nd,ndk->nk", describe(channels, points, self.cell, self.cells), self.weights)
 
 
+def capped(move: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
+    """``(n, 2)`` moves shortened to at most ``limit`` pixels each (no wild jumps), and their
+    original lengths ``(n,)``."""
+    length = np.hypot(move[:, 0], move[:, 1])
+    return move * np.minimum(1.0, limit / np.maximum(length, 1e-9))[:, None], length
+
+
 class RidgeSums:
     """Per-point sufficient statistics of a ridge regression, accumulated a batch at a time.
 

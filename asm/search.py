@@ -14,8 +14,8 @@ from coarse to fine, iterate:
    (:meth:`asm.shape_model.ShapeModel.fit`), with the parameters constrained;
 
 until few points move or the level's iteration budget is spent. Then the
-refining cascade (:func:`refine`), in the finest frame of the final pose,
-moves every point off the shape model by a sequence of regressors, each
+refining cascade (:func:`refine`), in the finest level's last frame, moves
+every point off the shape model by a sequence of regressors, each
 trained on what the ones before it leave. Points are ``(x, y)`` image
 pixels, origin top-left.
 """
@@ -29,7 +29,7 @@ import numpy as np
 from facetex import alignment as align
 
 from .appearance import normals, profiles_1d, profiles_2d
-from .descriptors import RegressionModel, orientation_channels, orientation_votes
+from .descriptors import RegressionModel, capped, orientation_channels, orientation_votes
 from .frame import canonical_image, from_canonical, grey_pyramid, to_canonical
 from .model import ASMModel
 
@@ -70,10 +70,8 @@ def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray
                 keep["votes"] = votes
         if keep is not None:
             keep.update(channels=channels, cell=prof.cell)
-        move = prof.displacements(canon, points_c, channels)
-        length = np.hypot(move[:, 0], move[:, 1])
-        cap = np.minimum(1.0, st.search / np.maximum(length, 1e-9))  # no wild jumps
-        return points_c + move * cap[:, None], length
+        move, length = capped(prof.displacements(canon, points_c, channels), st.search)
+        return points_c + move, length
     nrm, _ = normals(points_c, model.layout.lines)
     has = prof.has_normal
     out = points_c.copy()

@@ -35,7 +35,7 @@ from facetex.parallel import imap
 from facetex.progress import track
 
 from .appearance import fit_profile_model, normals, profiles_1d, profiles_2d
-from .descriptors import RidgeSums, describe, fit_regression, orientation_channels
+from .descriptors import RidgeSums, capped, describe, fit_regression, orientation_channels
 from .detect import detect_faces
 from .frame import canonical_image, grey_pyramid, pose_scale, to_canonical
 from .model import ASMModel, Settings
@@ -186,7 +186,8 @@ def _train_cascade(model: ASMModel, faces: Sequence[Face], mirror: bool, unit: f
             canons, truth, cur, X = kept[k]
             last = stages[-1]
             for f in range(len(cur)):
-                cur[f] = cur[f] + _capped(np.einsum("nd,ndk->nk", X[f].astype(np.float32), last.weights), st.search)
+                move = np.einsum("nd,ndk->nk", X[f].astype(np.float32), last.weights)
+                cur[f] = cur[f] + capped(move, st.search)[0]
         X = np.stack([describe(orientation_channels(c.astype(np.float32) / np.float32(255), cell), p, cell, cells)
                       for c, p in zip(canons, cur)])
         kept[k] = (canons, truth, cur, X.astype(np.float16))
@@ -198,12 +199,6 @@ def _train_cascade(model: ASMModel, faces: Sequence[Face], mirror: bool, unit: f
             sums.add(X, Y)
         stages.append(sums.solve(cell, st.cascade_ridge))
     return stages
-
-
-def _capped(move: np.ndarray, limit: float) -> np.ndarray:
-    """``(n, 2)`` moves shortened to at most ``limit`` pixels each, as the search does."""
-    length = np.hypot(move[:, 0], move[:, 1])
-    return move * np.minimum(1.0, limit / np.maximum(length, 1e-9))[:, None]
 
 
 def _perturbed(pose, pts, mean, scale, centre, rng, unit: float, spread: float, jitter: float):
