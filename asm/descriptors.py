@@ -2,7 +2,8 @@
 
 A richer local appearance model than 1-D profiles, for points whose
 neighbourhood is textured or whose contour is weak (hairline, ears, cheek
-lines): around each point, ``CELLS x CELLS`` cells of ``BINS`` soft-binned
+lines): around each point, ``cells x cells`` cells (``CELLS`` for the
+levels; the refining cascade's stages choose their own) of ``BINS`` soft-binned
 gradient orientations (signed, so a dark-to-light edge differs from a
 light-to-dark one), L2-normalised and clipped as in SIFT/HOG. A ridge
 regression per point and level maps the descriptor at the current position
@@ -119,8 +120,7 @@ def capped(move: np.ndarray, limit: float) -> tuple[np.ndarray, np.ndarray]:
 class RidgeSums:
     """Per-point sufficient statistics of a ridge regression, accumulated a batch at a time.
 
-    Memory is ``n d^2`` (float32) whatever the number of samples, so a cascade stage can
-    learn from many perturbed frames without holding their descriptors.
+    Memory is ``n d^2`` (float32) whatever the number of samples.
     Batches are pooled to :attr:`POOL` samples before the products: BLAS is an
     order of magnitude faster on ``(d, 256) @ (256, d)`` than on 16 samples.
     """
