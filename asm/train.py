@@ -89,9 +89,13 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     hog = settings.appearance == "hog"
     if settings.appearance not in ("hog", "profile"):
         raise FacetexError(f"unknown appearance model {settings.appearance!r} (use hog or profile)")
+    cascade = hog and bool(settings.cascade)
+
     def descriptors(job):
         k, face = job
         rng = np.random.default_rng(k)
+        cascade_rng = np.random.default_rng([k, 7])
+        drawn = ([], [], [])  # the cascade's frames (8-bit), true points and starts, from the same pyramids
         img = face.pixels()
         samples = [(img, face.points)]
         if mirror:
@@ -114,23 +118,26 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
                 d2 = profiles_2d(canon, c[~has_normal], settings.half, 0)[:, 0, 0]
                 per_level.append((d1[None], d2[None]))
             out.append(per_level)
+            if cascade:
+                for part, frames in zip(drawn, _cascade_frames(pyr, pose, pts, model, cascade_rng, unit)):
+                    part.extend(frames)
         det = _init_sample(img, face.points, shape.mean)
-        return out, det
+        return out, det, tuple(np.stack(part) for part in drawn) if cascade else None
 
     per_face = list(track(imap(descriptors, enumerate(faces), workers), len(faces), "train", progress))
     profiles = []
     for level in range(settings.levels):
-        a = np.concatenate([lv[level][0] for sample, _ in per_face for lv in sample])
-        b = np.concatenate([lv[level][1] for sample, _ in per_face for lv in sample])
+        a = np.concatenate([lv[level][0] for sample, _, _ in per_face for lv in sample])
+        b = np.concatenate([lv[level][1] for sample, _, _ in per_face for lv in sample])
         if hog:
             profiles.append(fit_regression(a, b, settings.cell, settings.ridge))
         else:
             profiles.append(fit_profile_model(a, b, settings.half, has_normal))
     model.profiles = profiles
-    if hog and settings.cascade:
-        model.cascade = _train_cascade(model, faces, mirror, unit, workers, progress)
+    if cascade:
+        model.cascade = _train_cascade(model, [frames for _, _, frames in per_face], workers, progress)
 
-    inits = np.array([d for _, d in per_face if d is not None])
+    inits = np.array([d for _, d, _ in per_face if d is not None])
     if len(inits) == 0:
         raise FacetexError("the face detector found none of the training faces")
     model.init_scale = float(np.median(inits[:, 0]))
@@ -145,48 +152,45 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     return model
 
 
-def _train_cascade(model: ASMModel, faces: Sequence[Face], mirror: bool, unit: float, workers, progress) -> list:
-    """The refining stages, each fitted to the residuals the stages before it leave.
+def _cascade_frames(pyr, pose, pts, model: ASMModel, rng, unit: float):
+    """One view's training frames for the cascade: ``(frames uint8, truths, starts)`` lists.
 
-    The perturbed frames are drawn once and kept (8-bit), with the current
-    points and the last stage's descriptors (float16): a stage's moves are
-    then one product per frame, and every stage reads its frames once. The
-    regressions accumulate sums (:class:`RidgeSums`).
+    Finest-level frames at ``cascade_perturbations`` small random
+    perturbations of the true ``pose`` (kept 8-bit: the stages read them
+    again, one stage after another), the true points and a perturbed start
+    in each (canonical pixels).
     """
     st = model.settings
-    layout = model.layout
     scale, centre, size = model.frame(0)
-    stages: list = []
-    kept: list = [None] * len(faces)  # per face: frames (F, h, w) uint8, truth, current points, descriptors
+    frames, truths, starts = [], [], []
+    for _ in range(st.cascade_perturbations):
+        p_pose, truth, start = _perturbed(pose, pts, model.shape.mean, scale, centre, rng, unit,
+                                          st.cascade_spread, st.cascade_jitter)
+        canon = canonical_image(pyr, p_pose, scale, size, centre)
+        frames.append(np.clip(canon * 255 + 0.5, 0, 255).astype(np.uint8))
+        truths.append(truth)
+        starts.append(start)
+    return frames, truths, starts
 
-    def draw(k: int, face: Face):
-        rng = np.random.default_rng([k, 7])
-        img = face.pixels()
-        views = [(img, face.points)]
-        if mirror:
-            views.append((np.ascontiguousarray(img[:, ::-1]), mirror_points(face.points, img.shape[1], layout)))
-        canons, truths, starts = [], [], []
-        for image, pts in views:
-            pyr = grey_pyramid(image)
-            pose = align.similarity_fit(model.shape.mean, pts)
-            for _ in range(st.cascade_perturbations):
-                p_pose, truth, start = _perturbed(pose, pts, model.shape.mean, scale, centre, rng, unit,
-                                                  st.cascade_spread, st.cascade_jitter)
-                canon = canonical_image(pyr, p_pose, scale, size, centre)
-                canons.append(np.clip(canon * 255 + 0.5, 0, 255).astype(np.uint8))
-                truths.append(truth)
-                starts.append(start)
-        return np.stack(canons), np.stack(truths), np.stack(starts)
+
+def _train_cascade(model: ASMModel, drawn: list, workers, progress) -> list:
+    """The refining stages, each fitted to the residuals the stages before it leave.
+
+    ``drawn``: per face, its :func:`_cascade_frames` stacked ``(frames, truths,
+    starts)``. The current points and the last stage's descriptors (float16)
+    are kept with the frames, so a stage's moves are one product per frame.
+    The regressions accumulate sums (:class:`RidgeSums`).
+    """
+    st = model.settings
+    stages: list = []
+    kept = [(frames, truth, start.copy(), None) for frames, truth, start in drawn]  # + current points, descriptors
 
     def stage_samples(k: int):
         cell, cells = st.cascade[len(stages)]
-        if kept[k] is None:
-            canons, truth, cur = draw(k, faces[k])
-        else:
-            canons, truth, cur, X = kept[k]
-            last = stages[-1]
+        canons, truth, cur, X = kept[k]
+        if X is not None:  # move by the stage just trained
             for f in range(len(cur)):
-                move = np.einsum("nd,ndk->nk", X[f].astype(np.float32), last.weights)
+                move = np.einsum("nd,ndk->nk", X[f].astype(np.float32), stages[-1].weights)
                 cur[f] = cur[f] + capped(move, st.search)[0]
         X = np.stack([describe(orientation_channels(c.astype(np.float32) / np.float32(255), cell), p, cell, cells)
                       for c, p in zip(canons, cur)])
@@ -195,7 +199,7 @@ def _train_cascade(model: ASMModel, faces: Sequence[Face], mirror: bool, unit: f
 
     for k, (cell, _) in enumerate(st.cascade):
         sums = RidgeSums()
-        for X, Y in track(imap(stage_samples, range(len(faces)), workers), len(faces), f"cascade {k + 1}", progress):
+        for X, Y in track(imap(stage_samples, range(len(kept)), workers), len(kept), f"cascade {k + 1}", progress):
             sums.add(X, Y)
         stages.append(sums.solve(cell, st.cascade_ridge))
     return stages
