@@ -4,11 +4,16 @@
 
 Features of the 100 aged London faces (:mod:`facetex.model`: shape, Lab
 colour, log smoothed-magnitude texture in the mean-shape frame); inside each
-fold of a 5-fold CV repeated ``--repeats`` times, each part's PCA (98 % of its
-variance) is refitted on the training faces, each part's scores are
-standardised, and a ridge regression (penalty chosen by inner CV) predicts
-age. Prints r and MAE per part and for combinations, against predicting the
-mean; and the cross-validated AUC of sex.
+fold of a 5-fold CV repeated ``--repeats`` times, each part's PCA (99 % of its
+variance) is refitted on the training faces, each part's scores are scaled to
+unit total variance, and a ridge regression (penalty chosen by inner CV)
+predicts age, or log(age) and takes exp of the prediction. Prints r and MAE
+per part and for combinations, both ways, against predicting the mean; and the
+cross-validated AUC of sex.
+
+Why log(age): the London ages are skewed (18-54 y, median 25.5 y) and faces
+change faster in youth than later, so a linear fit to log age matches the
+features better (r 0.65 against 0.63, all parts, 5 x 5-fold).
 """
 
 from __future__ import annotations
@@ -33,7 +38,7 @@ from facetex.parallel import imap  # noqa: E402
 from facetex.pca import PCAModel  # noqa: E402
 
 
-def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = False):
+def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = False, log: bool = False):
     from sklearn.linear_model import LogisticRegressionCV, RidgeCV
     from sklearn.metrics import roc_auc_score
     from sklearn.model_selection import KFold
@@ -43,7 +48,7 @@ def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = Fals
         for train, test in KFold(5, shuffle=True, random_state=r).split(y):
             tr, te = [], []
             for p in parts:
-                pca = PCAModel.fit(features[p][train], 0.98)
+                pca = PCAModel.fit(features[p][train], 0.99)
                 # Scores as they are (the leading components carry the most), each part scaled to unit
                 # total variance so that no part outweighs another by its units alone.
                 k = np.sqrt(pca.total_variance)
@@ -54,8 +59,8 @@ def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = Fals
                 m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000, scoring="neg_log_loss").fit(Xtr, y[train])
                 preds[r, test] = m.predict_proba(Xte)[:, 1]
             else:
-                m = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(Xtr, y[train])
-                preds[r, test] = m.predict(Xte)
+                m = RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(Xtr, np.log(y[train]) if log else y[train])
+                preds[r, test] = np.exp(m.predict(Xte)) if log else m.predict(Xte)
     if classify:
         return float(np.mean([roc_auc_score(y, p) for p in preds]))
     rs = [np.corrcoef(p, y)[0, 1] for p in preds]
@@ -75,11 +80,13 @@ def main() -> None:
     feats = list(imap(frame.features, faces))
     F = {p: np.stack([f[p] for f in feats]) for p in PARTS}
     y = np.array([a[i] for i in ids], float)
-    rows = [("predict the mean", "", f"{np.abs(y - y.mean()).mean():.2f}")]
+    rows = [("predict the mean", "", f"{np.abs(y - y.mean()).mean():.2f}", "", "")]
     for parts in (["shape"], ["colour"], ["texture"], ["colour", "texture"], ["shape", "colour", "texture"]):
-        r, mae = cv(F, y, parts, args.repeats)
-        rows.append((" + ".join(parts), f"{r:.2f}", f"{mae:.2f}"))
-    table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r", "MAE y"))
+        r, mae = cv(F, y, parts, args.repeats, log=True)
+        r_lin, mae_lin = cv(F, y, parts, args.repeats)
+        rows.append((" + ".join(parts), f"{r:.3f}", f"{mae:.2f}", f"{r_lin:.3f}", f"{mae_lin:.2f}"))
+    table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r (log age)", "MAE y",
+                 "r (age)", "MAE y"))
     import csv
 
     with open(DATA / "london_info.csv") as fh:

@@ -544,8 +544,10 @@ def cmd_model_direction(args) -> int:
           f"{f', {int(np.isnan(values).sum())} without (left out)' if np.isnan(values).any() else ''}")
     parts = list(model.parts)
     combos = [[p] for p in parts] + ([parts] if len(parts) > 1 else [])
+    if args.log:
+        print(f"  (cross-validated prediction of log {args.covariate}, reported in {args.covariate}'s units)")
     for combo in combos:
-        res = predict_cv(model, args.covariate, combo, repeats=args.repeats)
+        res = predict_cv(model, args.covariate, combo, repeats=args.repeats, log=args.log)
         fig = f"AUC {res['auc']:.3f}" if "auc" in res else \
             f"r {res['r']:.2f}, MAE {res['mae']:.2f} (predicting the mean: {res['mae_mean']:.2f})"
         print(f"  {' + '.join(combo):26s} {fig}")
@@ -805,6 +807,9 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("model", metavar="MODEL.npz")
     m.add_argument("--covariate", required=True)
     m.add_argument("--repeats", type=int, default=20, help="repeats of the 5-fold CV (default 20)")
+    m.add_argument("--log", action="store_true",
+                   help="report the prediction of log(covariate) (positive, skewed covariates such as age; the "
+                        "stored predictor that scales --along steps stays linear in the covariate's units)")
     m.set_defaults(func=cmd_model_direction)
     m = action("render", "the face at a point of model space",
                "render a face from the model: mean shape-free image, colour change in Lab, subbands rescaled to "

@@ -37,12 +37,15 @@ from .pca import PCAAccumulator, PCAModel
 FRAME = 448
 TEXTURE_GRID = 28
 COLOUR_GRID = 56
-#: A grid cell counts when this much of it lies inside the face (0.5 and a 112 grid for colour
-#: measured the same age prediction within noise).
+#: A grid cell counts when this much of it lies inside the face: colour cells wholly inside (0.5
+#: and a 112 grid measured the same age prediction within noise); texture cells from 80 % inside,
+#: which keeps the cells along the jaw and hairline where skin folds are (cross-validated age r
+#: 0.62 against 0.61 at 99 % and at 50 %; 5-fold CV x 5, texture alone).
 CELL_INSIDE = 0.99
+TEXTURE_INSIDE = 0.8
 LEVELS = 4
 PARTS = ("shape", "colour", "texture")
-FORMAT = "facetex-model-1"
+FORMAT = "facetex-model-2"  # 2: texture features are cell means of log sigma
 
 
 def _cells(a: np.ndarray, n: int) -> np.ndarray:
@@ -100,7 +103,7 @@ class ModelFrame:
 
             self._face_alpha = face_mask(Template(self.shape), self.size, layout)
             inside = face_mask(Template(self.shape), self.size, layout, feather=0) > 0.5
-            self._texture_cells = _cells(inside, TEXTURE_GRID) > CELL_INSIDE
+            self._texture_cells = _cells(inside, TEXTURE_GRID) > TEXTURE_INSIDE
             self._colour_cells = _cells(inside, COLOUR_GRID) > CELL_INSIDE
 
     def features(self, face: Face) -> dict[str, np.ndarray]:
@@ -127,8 +130,13 @@ class ModelFrame:
         return np.concatenate([_cells(lab[:, :, c], COLOUR_GRID)[self._colour_cells] / 100.0 for c in range(3)])
 
     def texture_features(self, sigmas: list) -> np.ndarray:
-        """log(sigma + 1e-4) of every subband, averaged on the texture grid inside the face."""
-        return np.concatenate([np.log(_cells(s, TEXTURE_GRID) + 1e-4)[self._texture_cells]
+        """log(sigma + 1e-4) of every subband, averaged on the texture grid inside the face.
+
+        The log is taken before the cell mean: a cell's few strong folds then
+        weigh as much as its many smooth pixels (age r 0.61 against 0.58 for
+        the log of the cell's mean sigma, cells 99 % inside).
+        """
+        return np.concatenate([_cells(np.log(s + 1e-4), TEXTURE_GRID)[self._texture_cells]
                                for pair in sigmas for s in pair])
 
     def colour_field(self, change: np.ndarray) -> np.ndarray:
@@ -297,9 +305,13 @@ class FaceModel:
         is at its mean). Colour: the members' mean shape-free image with the
         colour model's change added in CIE Lab. Texture: every subband rescaled
         (eq. 8) to the members' mean smoothed magnitudes times the texture
-        model's change (in log magnitude). Shape: the result warped from the
-        mean shape into the shape model's instance. All weights zero give the
-        set's textured prototype at the model's resolution.
+        model's instance measured from them (in log magnitude). Shape: the
+        result warped from the mean shape into the shape model's instance.
+        All weights zero give the set's textured prototype at the model's
+        resolution, except that its magnitudes are brought to the model's mean
+        *log* magnitudes (eq. 7 averages the magnitudes, which sits above the
+        mean log by Jensen's inequality: half an SD of texture PC1 on twelve
+        London faces), so the face measures at the model's mean.
         """
         import cv2
 
@@ -335,9 +347,10 @@ class FaceModel:
             lab += moved(frame.colour_field((m.instance(weights["colour"]) - m.mean).astype(np.float32)))
             img = cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)
         target = self.mean_sigmas
-        if "texture" in weights and "texture" in self.parts:
+        if "texture" in self.parts:
             m = self.parts["texture"]
-            change = frame.texture_fields((m.instance(weights["texture"]) - m.mean).astype(np.float32),
+            w = weights.get("texture", np.zeros(m.n_components))
+            change = frame.texture_fields((m.instance(w) - frame.texture_features(target)).astype(np.float32),
                                           [(a.shape, b.shape) for a, b in target])
             e = np.float32(EPS)
             target = [tuple(np.maximum((s + e) * np.exp(d) - e, 0) for s, d in zip(pair, dpair))
@@ -393,6 +406,9 @@ class FaceModel:
         path = Path(path)
         a = load_npz(path, "face model")
         try:
+            if str(a["format"]) == "facetex-model-1":
+                raise FacetexError("face model built by an earlier facetex (its texture features have changed): "
+                                   "build it again with 'facetex model build'", path)
             if str(a["format"]) != FORMAT:
                 raise ValueError("not a facetex face model")
             meta = json.loads(str(a["meta"]))
@@ -526,13 +542,16 @@ def covariation(scores: np.ndarray, values: np.ndarray) -> np.ndarray:
     return (c @ s) / max(float(c @ c), 1e-300)
 
 
-def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: int = 5, repeats: int = 20) -> dict:
+def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: int = 5, repeats: int = 20,
+               log: bool = False) -> dict:
     """Cross-validated prediction of a covariate from the model's scores (ridge; logistic for 0/1).
 
     The PCAs are the model's own (fitted on every face), so this is a little
     optimistic next to refitting them inside each fold
-    (``benchmarks/model_age.py`` does that). Returns r and MAE (or AUC), the
-    mean-prediction MAE and how many faces had a value.
+    (``benchmarks/model_age.py`` does that). ``log``: regress log(value) and
+    report exp of the predictions (for a positive, skewed covariate such as
+    age). Returns r and MAE (or AUC), the mean-prediction MAE and how many
+    faces had a value.
     """
     import warnings
 
@@ -543,6 +562,8 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
     X = np.hstack([model.scores[p][ok] / np.sqrt(model.parts[p].total_variance) for p in parts])
     y = y[ok]
     binary = covariate in model.levels
+    if log and (binary or (y <= 0).any()):
+        raise FacetexError(f"--log needs a covariate whose values are all positive ({covariate!r} is not)")
     preds = np.zeros((repeats, len(y)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -556,7 +577,8 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
                 else:
                     from sklearn.linear_model import RidgeCV
 
-                    preds[r, test] = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(X[train], y[train]).predict(X[test])
+                    m = RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(X[train], np.log(y[train]) if log else y[train])
+                    preds[r, test] = np.exp(m.predict(X[test])) if log else m.predict(X[test])
     out = {"n": int(ok.sum()), "missing": int((~ok).sum())}
     if binary:
         from sklearn.metrics import roc_auc_score

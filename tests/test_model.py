@@ -103,6 +103,14 @@ def test_the_age_direction_agrees_with_the_prototypes_texture_difference(london,
 
     stored = FaceModel.load(tmp_path / "m.npz").direction("face_age", "texture")
     assert np.allclose(stored, d)
+    # Predicting log age is reported in years; a two-level covariate cannot be logged.
+    code, out, err = run(capsys, "model", "direction", tmp_path / "m.npz", "--covariate", "face_age",
+                         "--repeats", "1", "--log")
+    assert code == 0 and "log face_age" in out, err
+    mae = [float(line.split("MAE ")[1].split()[0]) for line in out.splitlines() if "MAE" in line]
+    assert len(mae) == 4 and all(2.0 < m < 6.0 for m in mae), out  # years, not log-years
+    code, _, err = run(capsys, "model", "direction", tmp_path / "m.npz", "--covariate", "face_gender", "--log")
+    assert code == 1 and "all positive" in err and len(err.strip().splitlines()) == 1
 
 
 def test_projecting_the_training_faces_gives_their_stored_scores(twelve, tmp_path, capsys):
@@ -131,6 +139,14 @@ def test_a_truncated_face_model_is_one_clear_line(twelve, tmp_path, capsys):
     (tmp_path / "cut.npz").write_bytes(out.read_bytes()[:4000])
     code, _, err = run(capsys, "model", "direction", tmp_path / "cut.npz", "--covariate", "x")
     assert code == 1 and "cut.npz" in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
+    # A model of the earlier format (other texture features) is refused, with what to do.
+    with np.load(out) as a:
+        arrays = {k: a[k] for k in a.files}
+    arrays["format"] = np.array("facetex-model-1")
+    np.savez(tmp_path / "old.npz", **arrays)
+    code, _, err = run(capsys, "model", "render", tmp_path / "old.npz", "-o", tmp_path / "r.png")
+    assert code == 1 and "earlier facetex" in err and "model build" in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "r.png").exists()
 
 
 @pytest.fixture(scope="module")
@@ -152,9 +168,9 @@ def test_a_rendered_face_lands_where_it_was_asked_in_model_space(aged_model):
     """Render a point of model space, measure the rendered face again: its scores are the ones asked for."""
     model = FaceModel.load(aged_model)
     mean = _weights_of(model, model.render())
-    # The mean face sits at the mean (texture: the mean magnitude is not the mean log magnitude, a
-    # third of an SD apart on these twelve faces).
-    for part, tol in (("shape", 0.02), ("colour", 0.1), ("texture", 0.5)):
+    # The mean face sits at the mean (texture: brought from the members' mean magnitudes to their
+    # mean log magnitudes, which were half an SD apart on these twelve faces).
+    for part, tol in (("shape", 0.02), ("colour", 0.1), ("texture", 0.15)):
         assert np.abs(mean[part][:3]).max() < tol, (part, mean[part][:3])
     for part, tol in (("shape", 0.05), ("colour", 0.25), ("texture", 0.4)):
         got = _weights_of(model, model.render(model.weights({part: {0: 2.0}})))[part] - mean[part]
