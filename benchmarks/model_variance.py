@@ -1,0 +1,68 @@
+"""How much of each part's variation the statistical face model captures, on faces it has not seen.
+
+    python benchmarks/model_variance.py
+
+All 102 London faces. Prints, per part (shape, colour, texture): the
+components needed for 90 / 95 / 98 % of the variance and the first three
+components' percentages (the model's variance table, ``MODEL.vars.csv``);
+then the 5-fold held-out reconstruction error against the number of modes:
+each fold's PCA is fitted on the other four, its held-out faces are
+projected on the first k modes and reconstructed, and the error is the
+squared residual as a fraction of the held-out faces' variance about the
+training mean (1.0: the model explains nothing of a new face).
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from common import DATA, table  # noqa: E402
+
+from facetex.face import read_face  # noqa: E402
+from facetex.model import PARTS, ModelFrame  # noqa: E402
+from facetex.parallel import imap  # noqa: E402
+from facetex.pca import PCAModel  # noqa: E402
+
+MODES = (1, 5, 10, 20, 40, 60, 80)
+
+
+def held_out_error(X: np.ndarray, modes, folds: int = 5, seed: int = 0) -> list[float]:
+    """Mean over folds of the held-out residual fraction, for each number of modes."""
+    order = np.random.default_rng(seed).permutation(len(X))
+    out = np.zeros(len(modes))
+    for k in range(folds):
+        test = order[k::folds]
+        train = np.setdiff1d(order, test)
+        pca = PCAModel.fit(X[train])
+        total = float(((X[test] - pca.mean) ** 2).sum())
+        for j, n in enumerate(modes):
+            rec = pca.reconstruct(X[test], min(n, pca.n_components))
+            out[j] += float(((X[test] - rec) ** 2).sum()) / total / folds
+    return list(out)
+
+
+def main() -> None:
+    faces = [read_face(p) for p in sorted(DATA.glob("*_03.jpg"))]
+    frame = ModelFrame.from_faces(faces)
+    frame.features(faces[0])
+    feats = list(imap(frame.features, faces))
+    F = {p: np.stack([f[p] for f in feats]) for p in PARTS}
+    rows = []
+    for p in PARTS:
+        ratio = PCAModel.fit(F[p]).variance_ratio
+        cum = np.cumsum(ratio)
+        need = [int(np.searchsorted(cum, t) + 1) for t in (0.90, 0.95, 0.98)]
+        rows.append((p, F[p].shape[1], *need, " / ".join(f"{100 * r:.1f}" for r in ratio[:3])))
+    table(rows, (f"{len(faces)} London faces", "features", "modes 90 %", "95 %", "98 %", "PC1 / PC2 / PC3 %"))
+    print()
+    rows = [(p, *(f"{e:.3f}" for e in held_out_error(F[p], MODES))) for p in PARTS]
+    table(rows, ("held-out residual (5-fold)", *(f"k={k}" for k in MODES)))
+
+
+if __name__ == "__main__":
+    main()
