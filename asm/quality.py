@@ -157,34 +157,29 @@ def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tup
     raise ValueError(f"unknown hard case {kind!r} (use {', '.join(HARD_CASES)})")
 
 
-def calibrate(faces, layout, settings, workers=None, progress=False, folds: int = 2) -> QualityModel:
+def calibrate(faces, fold_model, workers=None, progress=False, folds: int = 2) -> QualityModel:
     """Learn the :class:`QualityModel` from held-out fits.
 
-    The faces are split into ``folds``; a model trained on the others (with
-    half the training perturbations, to keep training quick) fits every face
-    of a fold: two in three as they are, one in three as a hard case (cycling
+    The faces are split into ``folds``; ``fold_model(indices)`` gives a model
+    of the faces at ``indices`` (the others), and it fits every face of the
+    fold: two in three as they are, one in three as a hard case (cycling
     through :data:`HARD_CASES`); the features of those fits and their true
     NME train the regression.
     """
-    import dataclasses
-
     from facetex.parallel import imap
     from facetex.progress import track
 
     from . import fit_faces
     from .evaluate import nme
-    from .train import train
 
     faces = list(faces)
-    quiet = dataclasses.replace(settings, quality_folds=0, perturbations=max(2, settings.perturbations // 2),
-                                cascade_perturbations=max(2, settings.cascade_perturbations // 2))
     jobs = []
     for k in range(folds):
         held = [f for i, f in enumerate(faces) if i % folds == k]
-        rest = [f for i, f in enumerate(faces) if i % folds != k]
+        rest = [i for i in range(len(faces)) if i % folds != k]
         if len(rest) < 3 or not held:
             continue
-        part = train(rest, layout=layout, settings=quiet, workers=workers)
+        part = fold_model(rest)
         for f in held:
             n = len(jobs)
             jobs.append((part, f, HARD_CASES[(n // 3) % len(HARD_CASES)] if n % 3 == 2 else None, n))
@@ -195,7 +190,7 @@ def calibrate(faces, layout, settings, workers=None, progress=False, folds: int 
         if kind:
             img, pts = hard_case(img, pts, kind, np.random.default_rng(seed))
         fits = fit_faces(img, part, "largest")
-        return (fits[0].features, nme(fits[0].points, pts, layout.pupils)) if fits else None
+        return (fits[0].features, nme(fits[0].points, pts, part.layout.pupils)) if fits else None
 
     rows = [r for r in track(imap(one, jobs, workers), len(jobs), "quality", progress) if r]
     if len(rows) < 8:

@@ -124,15 +124,21 @@ def align_shapes(shapes: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def train_shape_model(shapes: np.ndarray, variance_kept: float = VARIANCE_KEPT, limit: float = LIMIT,
-                      max_modes: int | None = None) -> ShapeModel:
+                      max_modes: int | None = None, mean: np.ndarray | None = None) -> ShapeModel:
     """PCA of Procrustes-aligned ``(N, n, 2)`` shapes (``(x, y)`` pixels).
 
     Keeps the fewest modes that explain ``variance_kept`` of the variance (at
-    most ``max_modes``, and never more than ``N - 1``).
+    most ``max_modes``, and never more than ``N - 1``). ``mean``: align to
+    this mean ``(n, 2)`` (model units) instead of the shapes' own Procrustes
+    mean, so a model of a subset shares a larger set's frames.
     """
     from facetex.pca import PCAModel
 
-    mean, aligned = align_shapes(np.asarray(shapes, dtype=np.float64))
+    shapes = np.asarray(shapes, dtype=np.float64)
+    if mean is None:
+        mean, aligned = align_shapes(shapes)
+    else:
+        aligned = np.stack([align.fit_onto(s, mean) for s in shapes])
     m = mean.ravel()
     # Tangent space: scale each shape so that y . mean = mean . mean
     X = np.stack([a.ravel() * float(m @ m) / float(a.ravel() @ m) for a in aligned])

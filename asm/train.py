@@ -15,6 +15,10 @@
 4. The face detector run on every training image -> the average relation
    between the detector's box and the true pose (scale and offset), used to
    initialise the search.
+5. The fit-quality score (:func:`asm.quality.calibrate`): models of half the
+   faces, assembled from the same pass (its descriptors, half its cascade
+   frames, its detections; only the regressions are solved again), fit the
+   other half.
 
 Points are ``(x, y)`` pixels, origin top-left.
 """
@@ -75,10 +79,12 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     layout = _layout_for_faces(faces, layout)
     mirror = settings.mirror and bool(layout.mirror_pairs)
 
-    shapes = [f.points for f in faces]
-    if mirror:
-        shapes += [mirror_points(f.points, int(f.size[1]), layout) for f in faces]
-    shape = train_shape_model(np.stack(shapes), settings.variance_kept, settings.limit)
+    def shapes(idx) -> np.ndarray:
+        own = [faces[k].points for k in idx]
+        return np.stack(own + ([mirror_points(faces[k].points, int(faces[k].size[1]), layout) for k in idx]
+                               if mirror else []))
+
+    shape = train_shape_model(shapes(range(len(faces))), settings.variance_kept, settings.limit)
 
     model = ASMModel(layout=layout, shape=shape, profiles=[], settings=settings, init_scale=1.0,
                      init_offset=np.zeros(2))
@@ -125,31 +131,55 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         return out, det, tuple(np.stack(part) for part in drawn) if cascade else None
 
     per_face = list(track(imap(descriptors, enumerate(faces), workers), len(faces), "train", progress))
+    _fit(model, per_face, workers, progress)
+    if settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds:
+        from .quality import calibrate
+
+        def fold_model(idx) -> ASMModel:
+            # A model of the faces ``idx`` from what the pass above drew: their descriptors, half their
+            # cascade frames and their detections, and a shape model of their shapes aligned to the full
+            # mean (so the frames are the same). Only the solves are repeated.
+            part = ASMModel(layout=layout, settings=settings, profiles=[], init_scale=1.0, init_offset=np.zeros(2),
+                            shape=train_shape_model(shapes(idx), settings.variance_kept, settings.limit,
+                                                    mean=shape.mean))
+            _fit(part, [per_face[k] for k in idx], workers, False, frames=settings.cascade_perturbations // 2)
+            return part
+
+        model.quality = calibrate(faces, fold_model, workers, progress, settings.quality_folds)
+    model.training = {"faces": len(faces), "mirrored": mirror, "detected": sum(d is not None for _, d, _ in per_face),
+                      "modes": shape.n_modes, "seconds": round(time.perf_counter() - t0, 2),
+                      "names": [f.name for f in faces]}
+    return model
+
+
+def _fit(model: ASMModel, per_face: list, workers, progress, frames: int | None = None) -> None:
+    """Fill ``model``'s levels, cascade and detector initialisation from the training pass's results.
+
+    ``per_face``: per face, ``(levels' samples per view, detector sample,
+    cascade frames)``. ``frames``: train the cascade on the first ``frames``
+    of every view's perturbed frames (default all).
+    """
+    st = model.settings
+    hog = st.appearance == "hog"
+    _, has_normal = normals(model.shape.mean, model.layout.lines)
     profiles = []
-    for level in range(settings.levels):
+    for level in range(st.levels):
         a = np.concatenate([lv[level][0] for sample, _, _ in per_face for lv in sample])
         b = np.concatenate([lv[level][1] for sample, _, _ in per_face for lv in sample])
-        if hog:
-            profiles.append(fit_regression(a, b, settings.cell, settings.ridge))
-        else:
-            profiles.append(fit_profile_model(a, b, settings.half, has_normal))
+        profiles.append(fit_regression(a, b, st.cell, st.ridge) if hog else
+                        fit_profile_model(a, b, st.half, has_normal))
     model.profiles = profiles
-    if cascade:
-        model.cascade = _train_cascade(model, [frames for _, _, frames in per_face], workers, progress)
-
+    drawn = [d for _, _, d in per_face if d is not None]
+    if drawn:
+        if frames is not None and frames < st.cascade_perturbations:
+            keep = [k for k in range(len(drawn[0][0])) if k % st.cascade_perturbations < max(1, frames)]
+            drawn = [tuple(part[keep] for part in d) for d in drawn]
+        model.cascade = _train_cascade(model, drawn, workers, progress)
     inits = np.array([d for _, d, _ in per_face if d is not None])
     if len(inits) == 0:
         raise FacetexError("the face detector found none of the training faces")
     model.init_scale = float(np.median(inits[:, 0]))
     model.init_offset = np.median(inits[:, 1:3], axis=0)
-    if settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds:
-        from .quality import calibrate
-
-        model.quality = calibrate(faces, layout, settings, workers, progress, settings.quality_folds)
-    model.training = {"faces": len(faces), "mirrored": mirror, "detected": int(len(inits)),
-                      "modes": shape.n_modes, "seconds": round(time.perf_counter() - t0, 2),
-                      "names": [f.name for f in faces]}
-    return model
 
 
 def _cascade_frames(pyr, pose, pts, model: ASMModel, rng, unit: float):
