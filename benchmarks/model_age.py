@@ -13,7 +13,7 @@ cross-validated AUC of sex.
 
 Why log(age): the London ages are skewed (18-54 y, median 25.5 y) and faces
 change faster in youth than later, so a linear fit to log age matches the
-features better (r 0.65 against 0.63, all parts, 5 x 5-fold).
+features better (all parts: r 0.673 against 0.661, MAE 3.90 against 4.04 y).
 """
 
 from __future__ import annotations

@@ -563,7 +563,7 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
     y = y[ok]
     binary = covariate in model.levels
     if log and (binary or (y <= 0).any()):
-        raise FacetexError(f"--log needs a covariate whose values are all positive ({covariate!r} is not)")
+        raise FacetexError(f"predicting log {covariate} needs values that are all positive ({covariate!r} has others)")
     preds = np.zeros((repeats, len(y)))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
