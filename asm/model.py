@@ -79,9 +79,8 @@ class Settings:
     def from_dict(cls, d: dict) -> "Settings":
         d = dict(d)
         d["iterations"] = tuple(d.get("iterations", cls.iterations))
-        if "cascade" not in d:  # a model from before the cascade: at most one refining stage (stored as rf_*)
-            d["cascade"] = ()
-        d["cascade"] = tuple((float(c), int(n)) for c, n in d["cascade"])
+        # A model from before the cascade has none here (its one refining stage is stored as rf_*).
+        d["cascade"] = tuple((float(c), int(n)) for c, n in d.get("cascade", ()))
         return cls(**{k: v for k, v in d.items() if k in cls.__dataclass_fields__})
 
 

@@ -275,7 +275,7 @@ def test_the_fit_quality_score_finds_the_fits_to_check_on_the_london_split(split
             scores.append(fits[0].expected_nme if fits else np.inf)
             errors.append(nme(fits[0].points, pts, split_model.layout.pupils) if fits else np.inf)
     scores, errors = np.array(scores), np.array(errors)
-    assert spearmanr(scores, errors).statistic >= 0.7  # reached 0.80
+    assert spearmanr(scores, errors).statistic >= 0.7  # reached 0.83 (0.80 with half-models trained apart)
     flagged = scores >= np.quantile(scores, 0.9)
     # Every clearly bad fit (NME > 2x the median) is among the worst-scored 10 %, and the issue's
     # 80 % of those above 1.5x (reached 5 of 5; 3 of 4 before the refining cascade).
