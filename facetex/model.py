@@ -44,6 +44,7 @@ COLOUR_GRID = 56
 CELL_INSIDE = 0.99
 TEXTURE_INSIDE = 0.8
 LEVELS = 4
+RIDGE_PENALTIES = np.logspace(-3, 3, 25)  # the age (covariate) predictors' ridge penalties, chosen by inner CV
 PARTS = ("shape", "colour", "texture")
 FORMAT = "facetex-model-2"  # 2: texture features are cell means of log sigma
 
@@ -213,7 +214,7 @@ class FaceModel:
         X = np.hstack([self.scores[p][ok] / scale[p] for p in self.parts])
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            ridge = RidgeCV(alphas=np.logspace(-3, 3, 25)).fit(X, values[ok])
+            ridge = RidgeCV(alphas=RIDGE_PENALTIES).fit(X, values[ok])
         coef, k = {}, 0
         for p in self.parts:
             n = self.scores[p].shape[1]
@@ -577,7 +578,7 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
                 else:
                     from sklearn.linear_model import RidgeCV
 
-                    m = RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(X[train], np.log(y[train]) if log else y[train])
+                    m = RidgeCV(alphas=RIDGE_PENALTIES).fit(X[train], np.log(y[train]) if log else y[train])
                     preds[r, test] = np.exp(m.predict(X[test])) if log else m.predict(X[test])
     out = {"n": int(ok.sum()), "missing": int((~ok).sum())}
     if binary:
