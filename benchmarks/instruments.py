@@ -1,10 +1,16 @@
 """Instruments that stand in for human raters: perceived age and identity.
 
+- :class:`ModelAgeProxy`: the statistical face model's cross-validated age
+  predictor (the transform issue asks for it once the model exists):
+  :mod:`facetex.model` features, PCA per part and ridge on log age.
 - :class:`AgeProxy`: a cross-validated ridge regression from facial texture
   and colour to age, trained on real London faces only (never on transformed
   ones). Features: each face warped into the set's mean shape at 448 px, the
   log smoothed magnitude (eq. 6) of every subband of 4 levels averaged on a
-  28 x 28 grid inside the face, and CIE Lab colour on a 28 x 28 grid.
+  28 x 28 grid inside the face, CIE Lab colour on a 28 x 28 grid, and the
+  shape-free luminance pattern at 56 px. Kept beside the model's predictor:
+  it reads texture at another scale and grid, and the figures before the
+  model existed were measured with it.
 - :func:`identity_features` / :class:`IdentityProxy`: who a face is, as the
   correlation between population-standardised descriptors (aligned shape and
   the shape-free luminance at 64 px, the two blocks weighted equally);
@@ -12,7 +18,7 @@
   different real people, and the rate at which an output's nearest real face
   is its subject.
 
-Both are instruments, not truths: they are used to compare options on the
+All are instruments, not truths: they are used to compare options on the
 same faces, with their own accuracy reported next to their readings.
 """
 
@@ -137,9 +143,13 @@ class AgeProxy:
         model = make_pipeline(StandardScaler(), RidgeCV(alphas=np.logspace(0, 5, 21)))
         return model.fit(self.X[train], self.y[train])
 
+    def read(self, fold: int, features: np.ndarray) -> float:
+        """Age of ``features`` by fold ``fold``'s model."""
+        return float(self.models[fold].predict(np.atleast_2d(features))[0])
+
     def predict(self, index: int, features: np.ndarray) -> float:
         """Age of ``features`` by the model that did not see real face ``index`` (its held-out fold)."""
-        return float(self.models[self.fold_of[index]].predict(np.atleast_2d(features))[0])
+        return self.read(self.fold_of[index], features)
 
     def held_out(self) -> np.ndarray:
         """Cross-validated predictions of every training face."""
@@ -150,3 +160,54 @@ class AgeProxy:
         p = self.held_out()
         return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
             float(np.abs(self.y - self.y.mean()).mean())
+
+
+class ModelAgeProxy:
+    """The statistical face model's cross-validated age predictor (:mod:`facetex.model`, as
+    ``benchmarks/model_age.py`` measures it): per fold, each part's PCA (99 % of its variance) is fitted
+    on the training faces and scaled to unit total variance, and a ridge regression predicts log age."""
+
+    PARTS = ("shape", "colour", "texture")
+
+    def __init__(self, features: list[dict], ages: np.ndarray, folds: int = 5, seed: int = 0):
+        from sklearn.linear_model import RidgeCV
+        from sklearn.model_selection import KFold
+
+        from facetex.pca import PCAModel
+
+        self.y = np.asarray(ages, float)
+        self.features = features
+        self.fold_of = np.empty(len(self.y), int)
+        self.models = []
+        for k, (train, test) in enumerate(KFold(folds, shuffle=True, random_state=seed).split(self.y)):
+            self.fold_of[test] = k
+            pcas = {p: PCAModel.fit(np.stack([features[i][p] for i in train]), 0.99) for p in self.PARTS}
+            X = np.stack([self._scores(pcas, features[i]) for i in train])
+            self.models.append((pcas, RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(X, np.log(self.y[train]))))
+
+    @staticmethod
+    def _scores(pcas: dict, feats: dict) -> np.ndarray:
+        return np.concatenate([pcas[p].project(np.atleast_2d(feats[p]))[0] / np.sqrt(pcas[p].total_variance)
+                               for p in ModelAgeProxy.PARTS])
+
+    def read(self, fold: int, feats: dict) -> float:
+        """Age of one face's features by fold ``fold``'s model."""
+        pcas, ridge = self.models[fold]
+        return float(np.exp(ridge.predict(self._scores(pcas, feats)[None])[0]))
+
+    def predict(self, index: int, feats: dict) -> float:
+        """Age of ``feats`` by the model that did not see real face ``index``."""
+        return self.read(self.fold_of[index], feats)
+
+    def held_out(self) -> np.ndarray:
+        return np.array([self.predict(i, f) for i, f in enumerate(self.features)])
+
+    def accuracy(self) -> tuple[float, float, float]:
+        p = self.held_out()
+        return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
+            float(np.abs(self.y - self.y.mean()).mean())
+
+
+def mean_features(feats: list[dict]) -> dict:
+    """The mean of several faces' model features, part by part."""
+    return {p: np.mean([f[p] for f in feats], axis=0) for p in feats[0]}
