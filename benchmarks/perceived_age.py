@@ -50,6 +50,8 @@ SETTINGS = {
     "textured, --texture 0": dict(texture=0),
     "textured, absolute (eq. 9)": dict(mode="absolute"),
     "textured, relative": dict(mode="relative"),
+    "textured, relative, octaves only": dict(mode="relative", scales="octaves"),
+    "textured, absolute, octaves only": dict(mode="absolute", scales="octaves"),
     "textured, relative, 6 passes": dict(mode="relative", passes=6),
     "textured, relative, finest 3 levels": dict(mode="relative", levels=3),
     "textured, relative, finest 2 levels": dict(mode="relative", levels=2),

@@ -48,6 +48,10 @@ class TextureOptions:
         Transforms only: the texture step rescales the ``levels`` finest
         pyramid levels and leaves the coarser ones as the colour step made
         them (0 = every level).
+    scales : {"half-octaves", "octaves"}
+        Transforms only: ``half-octaves`` (default) also holds the texture
+        between the pyramid's octaves, on the image resampled by 1/sqrt 2;
+        ``octaves``: the pyramid's levels only.
     """
 
     PREFIX = "texture"
@@ -63,6 +67,8 @@ class TextureOptions:
     passes: int = _opt(3, "analyse-rescale-collapse rounds (default 3)", type_=int, metavar="N")
     levels: int = _opt(0, "transforms: rescale only the N finest pyramid levels, keeping the colour step's coarser "
                           "structure (default 0 = every level)", type_=int, metavar="N")
+    scales: str = _opt("half-octaves", "transforms: hold the texture at the pyramid's octaves and between them "
+                       "(half-octaves, default) or at the octaves only", ("half-octaves", "octaves"))
 
     def __post_init__(self):
         if not isinstance(self.levels, int) or isinstance(self.levels, bool) or not 0 <= self.levels <= 20:
@@ -72,6 +78,7 @@ class TextureOptions:
         _choice("texture mode", self.mode, ("relative", "absolute"))
         _choice("texture mask", self.mask, ("face", None))
         _choice("texture channels", self.channels, ("luminance", "rgb"))
+        _choice("texture scales", self.scales, ("half-octaves", "octaves"))
         if not isinstance(self.passes, int) or isinstance(self.passes, bool) or not 1 <= self.passes <= 10:
             raise FacetexError(f"texture passes must be a whole number from 1 to 10, got {self.passes!r}")
 

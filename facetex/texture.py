@@ -32,6 +32,15 @@ Decisions (documented choices where the paper is silent):
   the three finest levels is 81-104 % of the members' after one pass and
   101-104 % after three). The log gain is smoothed first
   (:data:`GAIN_SMOOTH`), which keeps the passes from drifting.
+- **Half octaves** (transforms). The pyramid's levels are an octave apart,
+  and holding each at its target does not hold the energy between them: a
+  transform's colour step leaves some there (in rejuvenation, the old
+  prototype's structure subtracted from a subject whose own lies elsewhere).
+  So after its passes a transform's texture step resamples the result half
+  an octave down (by 1/sqrt 2), rescales that pyramid's levels towards
+  targets measured the same way, and adds the change back at full
+  resolution (``match_texture(..., half_target=...)``,
+  :func:`carried_magnitudes` with ``half=True``).
 - **Mask.** By default the rescaling is confined to the face
   (:func:`face_mask`: the hull of the template without the layout's
   ``not_face`` points, the hair contour and neck, feathered). Hair is not delineated, so around the face the members'
@@ -54,6 +63,9 @@ from .warp import remap
 EPS = 1e-4
 MAX_GAIN = 8.0
 PASSES = 3
+#: The resampling factor of the half-octave stage, and its analyse -> rescale -> collapse rounds.
+HALF_OCTAVE = float(np.sqrt(2.0))
+HALF_PASSES = 2
 LUMA = np.array([0.299, 0.587, 0.114], dtype=np.float32)
 
 Sigmas = list  # list of (sigma_x, sigma_y) per level, finest first
@@ -88,6 +100,23 @@ def _with_signal(image: np.ndarray, before: np.ndarray, after: np.ndarray, chann
 def smoothed_magnitudes(signal: np.ndarray, levels: int | None = None) -> Sigmas:
     """Eq. 6 for every subband of the pyramid of ``signal``: ``[(sigma_x, sigma_y), ...]``."""
     return wavelet.smoothed_magnitudes(wavelet.build(signal, levels))
+
+
+def half_octave_size(shape: tuple[int, ...]) -> tuple[int, int]:
+    """``(h, w)`` of an image of ``shape`` resampled half an octave down (by 1/sqrt 2)."""
+    return max(1, round(shape[0] / HALF_OCTAVE)), max(1, round(shape[1] / HALF_OCTAVE))
+
+
+def half_octave(image: np.ndarray) -> np.ndarray:
+    """``image`` (``(h, w)`` or ``(h, w, c)``) resampled half an octave down, by area averaging.
+
+    Examples
+    --------
+    >>> half_octave(np.ones((100, 60), np.float32)).shape
+    (71, 42)
+    """
+    h, w = half_octave_size(image.shape)
+    return cv2.resize(np.ascontiguousarray(image), (w, h), interpolation=cv2.INTER_AREA)
 
 
 def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sigmas:
@@ -137,24 +166,36 @@ def warped_magnitudes(sigmas: Sigmas, mapx: np.ndarray, mapy: np.ndarray) -> Sig
 
 
 def carried_magnitudes(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *, channels: str = "luminance",
-                       levels: int, box: tuple[int, int, int, int] | None = None, reuse: bool = False) -> Sigmas:
+                       levels: int, box: tuple[int, int, int, int] | None = None, reuse: bool = False,
+                       half: bool = False) -> Sigmas:
     """The smoothed magnitudes of ``image`` (its own frame) carried through the warp ``(mapx, mapy)``
     (source ``(x, y)`` pixels of ``image``): what every texture target uses in place of the magnitudes
     of the warped image (see :func:`warped_magnitudes`).
 
     ``box`` ``(x, y, w, h)``: analyse only that part of ``image`` (where the maps land; beyond it
-    they see its edge); ``reuse``: see :func:`own_magnitudes`.
+    they see its edge); ``reuse``: see :func:`own_magnitudes`. ``half``: the half-octave magnitudes
+    instead: the box resampled by 1/sqrt 2 (:func:`half_octave`) is analysed with ``levels``
+    levels, and carried onto the warp's output grid resampled the same way
+    (:func:`half_octave_size` of the maps' shape).
     """
     x, y = (0, 0) if box is None else box[:2]
     box = (0, 0, image.shape[1], image.shape[0]) if box is None else box
-    own = own_magnitudes(image, box, channels=channels, levels=levels, reuse=reuse)
+    own = own_magnitudes(image, box, channels=channels, levels=levels, reuse=reuse, half=half)
     if x or y:
         mapx, mapy = mapx - np.float32(x), mapy - np.float32(y)
+    if half:
+        # The maps taken at the centres of the output's half-octave pixels, in the own box's
+        # half-octave pixels (each side resampled by its own exact factor).
+        h, w = half_octave_size(mapx.shape)
+        (bh, bw), (sh, sw) = box[3:1:-1], half_octave_size(box[3:1:-1])
+        mapx, mapy = (cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR) for m in (mapx, mapy))
+        mapx = (mapx + np.float32(0.5)) * np.float32(sw / bw) - np.float32(0.5)
+        mapy = (mapy + np.float32(0.5)) * np.float32(sh / bh) - np.float32(0.5)
     return warped_magnitudes(own, mapx, mapy)
 
 
 def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channels: str = "luminance",
-                   levels: int, reuse: bool = False) -> Sigmas:
+                   levels: int, reuse: bool = False, half: bool = False) -> Sigmas:
     """:func:`smoothed_magnitudes` of ``image[y:y + h, x:x + w]`` for ``box = (x, y, w, h)``.
 
     ``image`` is float32 RGB ``(H, W, 3)`` in [0, 1], or uint8 (0-255, as an
@@ -162,9 +203,10 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
     ``2**levels``, so every level keeps the whole image's samples. With
     ``reuse``, a read-only image (a prototype decoded once and shared by
     every item of a job, see :func:`facetex.imageio.read_image_cached`) is
-    analysed once: the last few results are kept.
+    analysed once: the last few results are kept. ``half``: of that part resampled half an octave
+    down (:func:`half_octave`).
     """
-    key = (id(image), tuple(int(v) for v in box), channels, int(levels))
+    key = (id(image), tuple(int(v) for v in box), channels, int(levels), bool(half))
     shared = reuse and not image.flags.writeable
     if shared:
         with _OWN_LOCK:
@@ -176,6 +218,8 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
     part = image[y:y + h, x:x + w, :3]
     if part.dtype == np.uint8:
         part = np.multiply(part, np.float32(1 / 255), dtype=np.float32)
+    if half:
+        part = half_octave(part)
     sigmas = smoothed_magnitudes(texture_signal(part, channels), levels)
     if shared:
         import weakref
@@ -187,8 +231,8 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
     return sigmas
 
 
-#: Analyses of shared read-only images kept (a job's prototypes).
-OWN_CACHE_ENTRIES = 4
+#: Analyses of shared read-only images kept (a job's prototypes, at octaves and half octaves).
+OWN_CACHE_ENTRIES = 8
 _OWN_CACHE: dict = {}
 _OWN_LOCK = __import__("threading").Lock()
 
@@ -260,7 +304,8 @@ def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 #: pyramid cannot hold, so re-analysis lands off target, and repeated passes drift upwards (a matched
 #: transform read older than asked whichever way it went). Smoothed over 2 px, a null transform (two
 #: halves of one group, there and back) reads +0.8 y older instead of +1.5 y, and rejuvenation
-#: reaches 0.79 of the age difference instead of 0.71, ageing 0.94 (``benchmarks/perceived_age.py``).
+#: reaches 0.79 of the age difference instead of 0.71, ageing 0.94 (octaves only, read by the ridge
+#: proxy of ``benchmarks/perceived_age.py``). 1, 3 or 4 px did no better.
 GAIN_SMOOTH = 2.0
 
 
@@ -285,7 +330,8 @@ def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None,
 
 
 def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None = None,
-                  channels: str = "luminance", passes: int = PASSES) -> np.ndarray:
+                  channels: str = "luminance", passes: int = PASSES,
+                  half_target: Sigmas | None = None) -> np.ndarray:
     """Rescale the subbands of ``image`` until their smoothed magnitudes reach ``target``.
 
     Parameters
@@ -301,6 +347,12 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
     channels : {"luminance", "rgb"}
     passes : int
         Analyse -> rescale -> collapse rounds.
+    half_target : list of (sigma_x, sigma_y), optional
+        Targets for the image resampled half an octave down
+        (:func:`half_octave`, level 0 of shape :func:`half_octave_size`):
+        after the passes, the resampled result is matched to them
+        (``HALF_PASSES`` rounds) and the change, resampled back, is added.
+        This holds the energy between the octaves (see the module notes).
 
     Returns
     -------
@@ -321,7 +373,14 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         for _ in imap(rescale, jobs):  # the subbands are independent
             pass
         signal = wavelet.collapse(pyr)
-    return _with_signal(np.asarray(image, np.float32), start, signal, channels)
+    out = _with_signal(np.asarray(image, np.float32), start, signal, channels)
+    if half_target is not None:
+        small = half_octave(out)
+        moved = match_texture(small, half_target, mask=None if mask is None else half_octave(mask),
+                              channels=channels, passes=HALF_PASSES)
+        moved -= small
+        out += cv2.resize(moved, (out.shape[1], out.shape[0]), interpolation=cv2.INTER_CUBIC)
+    return out
 
 
 #: Width (Gaussian sigma, in full-resolution pixels: ``RATIO_SMOOTH / 2**k``

@@ -29,8 +29,8 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import (Sigmas, blend_target, carried_magnitudes, face_box, face_mask, match_texture,
-                      shift_target)
+from .texture import (HALF_OCTAVE, RATIO_SMOOTH, Sigmas, blend_target, carried_magnitudes, face_box, face_mask,
+                      half_octave_size, match_texture, shift_target)
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
 
@@ -162,20 +162,27 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
             bx, by, bw, bh = face_box(local, subject.layout, (fh, fw), levels)
         crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
 
+        half = topt.scales == "half-octaves"
+        half_levels = default_levels(half_octave_size(size))
+
         def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
-            face, maps, is_prototype = job
+            face, maps, is_prototype, at_half = job
             # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
             # once); the new shape's face mask maps into it, and beyond the mask the gain is 1.
             return carried_magnitudes(face.pixels(), crop(maps[0]), crop(maps[1]), channels=topt.channels,
-                                      levels=levels, box=face_box(face.template, face.layout, face.size, levels),
-                                      reuse=is_prototype)
+                                      levels=half_levels if at_half else levels,
+                                      box=face_box(face.template, face.layout, face.size, levels),
+                                      reuse=is_prototype, half=at_half)
 
-        inputs = [(subject, maps_s, False), (destination, maps_p2, True)] + \
+        faces = [(subject, maps_s, False), (destination, maps_p2, True)] + \
             [(source, maps_p1, True)] * (topt.mode == "relative")
-        sig_s, sig_p2, *sig_p1 = imap(magnitudes, inputs)
+        inputs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * half
+        sigmas = list(imap(magnitudes, inputs))
+        (sig_s, sig_p2, *sig_p1), halves = sigmas[:len(faces)], sigmas[len(faces):]
         tex = transform_texture(crop(out), sig_s, sig_p1[0] if sig_p1 else None, sig_p2,
                                 local.with_points(local.points - [bx, by]), amount=texture, options=topt,
-                                layout=subject.layout)
+                                layout=subject.layout,
+                                half=(halves[0], halves[2] if len(halves) > 2 else None, halves[1]) if half else None)
         out = out.copy() if out is c_s else out
         out[by:by + bh, bx:bx + bw] = tex
     if alpha is not None:
@@ -235,7 +242,7 @@ def check_shape_in_image(points: np.ndarray, size: tuple[int, int], path=None) -
 
 def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None, destination: Sigmas,
                       template, *, amount: float = 1.0, options: TextureOptions | None = None,
-                      layout=None) -> np.ndarray:
+                      layout=None, half: tuple | None = None) -> np.ndarray:
     """The texture step of a transform (eq. 9), on an image already in the new shape.
 
     ``image`` is the shape-and-colour result (float32 RGB ``(h, w, 3)``);
@@ -260,16 +267,26 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
     - relative: ``u_t = u_s + a (u_p2 - u_p1)``, the exact analogue of eq. 4
       and 5; the two prototypes' magnitudes are smoothed over
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
+
+    ``half``: the same three magnitudes at half octaves (``(subject, source,
+    destination)``, :func:`facetex.texture.carried_magnitudes` with
+    ``half=True``); their targets, set the same way, hold the texture between
+    the octaves too.
     """
     opt = options or TextureOptions()
-    levels = len(subject)
-    sigmas = [subject, destination] + ([source] if opt.mode == "relative" else [])
-    if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
-        sigmas = [s[:opt.levels] for s in sigmas]
-    if opt.mode == "absolute":
-        target = blend_target(sigmas[0], sigmas[1], amount)
-    else:
-        target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount)
-    target = target + [None] * (levels - len(target))
+
+    def targets(subject, source, destination, smooth):
+        levels = len(subject)
+        sigmas = [subject, destination] + ([source] if opt.mode == "relative" else [])
+        if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
+            sigmas = [s[:opt.levels] for s in sigmas]
+        if opt.mode == "absolute":
+            target = blend_target(sigmas[0], sigmas[1], amount)
+        else:
+            target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount, smooth)
+        return target + [None] * (levels - len(target))
+
     m = face_mask(template, image.shape[:2], layout) if opt.mask == "face" else None
-    return match_texture(image, target, mask=m, channels=opt.channels, passes=opt.passes)
+    return match_texture(image, targets(subject, source, destination, RATIO_SMOOTH), mask=m, channels=opt.channels,
+                         passes=opt.passes,
+                         half_target=None if half is None else targets(*half, RATIO_SMOOTH / HALF_OCTAVE))

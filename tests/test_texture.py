@@ -234,3 +234,42 @@ def test_gains_are_smoothed_in_log_and_exact_where_nothing_changes():
     assert abs(np.log(g).mean() - np.log(ratio).mean()) < 0.01  # the log mean is kept
     raw = gain(sigma, 3 * sigma, smooth=0)
     assert np.allclose(raw, np.clip(ratio, 1 / 8, 8), rtol=1e-5)
+
+
+def test_half_octave_magnitudes_carried_by_the_identity_are_those_of_the_resampled_image():
+    from facetex.texture import carried_magnitudes, half_octave
+
+    img = _lines_image(np.random.default_rng(8), 128, (8, 120), 60)[:, :96]
+    gy, gx = np.mgrid[0:128, 0:96].astype(np.float32)
+    carried = carried_magnitudes(img, gx, gy, levels=2, half=True)
+    direct = smoothed_magnitudes(luminance(half_octave(img)), 2)
+    for k in range(2):
+        for o in range(2):
+            assert carried[k][o].shape == direct[k][o].shape == ((91 + 1) // 2 if k else 91, 34 if k else 68)
+            assert np.allclose(carried[k][o], direct[k][o], atol=1e-6)
+
+
+def test_the_half_octave_stage_holds_the_texture_between_the_octaves():
+    from facetex.texture import half_octave
+
+    rng = np.random.default_rng(7)
+    subject = _lines_image(rng, 128, (8, 120), 60)
+    white = rng.normal(0, 0.3, (128, 128)).astype(np.float32)
+    between = cv2.GaussianBlur(white, (0, 0), 1.2) - cv2.GaussianBlur(white, (0, 0), 1.7)  # a band between octaves
+    noisy = subject + between[:, :, None]
+    octaves = smoothed_magnitudes(luminance(subject), 3)
+    halves = smoothed_magnitudes(luminance(half_octave(subject)), 2)
+
+    def error(image, half):  # mean |log sigma - log target| in the middle, over every subband
+        target = halves if half else octaves
+        got = smoothed_magnitudes(luminance(half_octave(image) if half else image), len(target))
+        inner = lambda a: a[a.shape[0] // 4:3 * a.shape[0] // 4, a.shape[1] // 4:3 * a.shape[1] // 4]  # noqa: E731
+        return np.mean([np.abs(np.log(inner(g) + 1e-4) - np.log(inner(t) + 1e-4)).mean()
+                        for gp, tp in zip(got, target) for g, t in zip(gp, tp)])
+
+    plain = match_texture(noisy, octaves)
+    held = match_texture(noisy, octaves, half_target=halves)
+    assert error(held, True) < 0.9 * error(plain, True) < 0.9 * error(noisy, True)
+    assert error(held, False) <= 1.05 * error(plain, False)  # the octaves stay held
+    same = match_texture(subject, octaves, half_target=halves)  # already on both targets: unchanged
+    assert np.abs(same - subject).max() < 1e-4

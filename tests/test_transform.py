@@ -54,7 +54,8 @@ def test_shared_read_only_prototypes_are_analysed_once_and_give_the_same_result(
     first = transform(subject, *shared, texture=1.0, region="all").image
     kept = len(texture._OWN_CACHE)
     again = transform(subject, *shared, texture=1.0, region="all").image
-    assert kept == 2 and len(texture._OWN_CACHE) == 2  # the two prototypes, not the subject
+    # the two prototypes at octaves and at half octaves, not the subject
+    assert kept == 4 and len(texture._OWN_CACHE) == 4
     assert np.array_equal(first, expected) and np.array_equal(again, expected)
 
 

@@ -311,6 +311,8 @@ def test_options_are_validated_by_the_api():
         TextureOptions(mask="hair")
     with pytest.raises(FacetexError, match="texture mode"):
         TextureOptions(mode="eq9")
+    with pytest.raises(FacetexError, match="texture scales"):
+        TextureOptions(scales="thirds")
     with pytest.raises(FacetexError, match="passes"):
         TextureOptions(passes=0)
     with pytest.raises(FacetexError, match="densify"):
