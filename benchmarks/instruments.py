@@ -123,13 +123,36 @@ class IdentityProxy:
         return float(np.mean(d))
 
 
-class AgeProxy:
+class _CrossValidated:
+    """What both age instruments share: fold models (``read``), each real face read by the one that did
+    not see it. Subclasses set ``features`` (one per real face), ``y`` (their ages) and ``fold_of``."""
+
+    def read(self, fold: int, features) -> float:
+        raise NotImplementedError
+
+    def predict(self, index: int, features) -> float:
+        """Age of ``features`` by the model that did not see real face ``index`` (its held-out fold)."""
+        return self.read(self.fold_of[index], features)
+
+    def held_out(self) -> np.ndarray:
+        """Cross-validated predictions of every training face."""
+        return np.array([self.predict(i, x) for i, x in enumerate(self.features)])
+
+    def accuracy(self) -> tuple[float, float, float]:
+        """(r, MAE, MAE of predicting the mean) of the cross-validated predictions."""
+        p = self.held_out()
+        return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
+            float(np.abs(self.y - self.y.mean()).mean())
+
+
+class AgeProxy(_CrossValidated):
     """Ridge regression from :func:`age_features` to age, with cross-validated predictions."""
 
     def __init__(self, features: np.ndarray, ages: np.ndarray, folds: int = 5, seed: int = 0):
         from sklearn.model_selection import KFold
 
         self.X, self.y = np.asarray(features), np.asarray(ages, float)
+        self.features = self.X
         self.fold_of = np.empty(len(self.y), int)
         for k, (_, test) in enumerate(KFold(folds, shuffle=True, random_state=seed).split(self.X)):
             self.fold_of[test] = k
@@ -147,22 +170,8 @@ class AgeProxy:
         """Age of ``features`` by fold ``fold``'s model."""
         return float(self.models[fold].predict(np.atleast_2d(features))[0])
 
-    def predict(self, index: int, features: np.ndarray) -> float:
-        """Age of ``features`` by the model that did not see real face ``index`` (its held-out fold)."""
-        return self.read(self.fold_of[index], features)
 
-    def held_out(self) -> np.ndarray:
-        """Cross-validated predictions of every training face."""
-        return np.array([self.predict(i, x) for i, x in enumerate(self.X)])
-
-    def accuracy(self) -> tuple[float, float, float]:
-        """(r, MAE, MAE of predicting the mean) of the cross-validated predictions."""
-        p = self.held_out()
-        return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
-            float(np.abs(self.y - self.y.mean()).mean())
-
-
-class ModelAgeProxy:
+class ModelAgeProxy(_CrossValidated):
     """The statistical face model's cross-validated age predictor (:mod:`facetex.model`, as
     ``benchmarks/model_age.py`` measures it): per fold, each part's PCA (99 % of its variance) is fitted
     on the training faces and scaled to unit total variance, and a ridge regression predicts log age."""
@@ -194,18 +203,6 @@ class ModelAgeProxy:
         """Age of one face's features by fold ``fold``'s model."""
         pcas, ridge = self.models[fold]
         return float(np.exp(ridge.predict(self._scores(pcas, feats)[None])[0]))
-
-    def predict(self, index: int, feats: dict) -> float:
-        """Age of ``feats`` by the model that did not see real face ``index``."""
-        return self.read(self.fold_of[index], feats)
-
-    def held_out(self) -> np.ndarray:
-        return np.array([self.predict(i, f) for i, f in enumerate(self.features)])
-
-    def accuracy(self) -> tuple[float, float, float]:
-        p = self.held_out()
-        return float(np.corrcoef(p, self.y)[0, 1]), float(np.abs(p - self.y).mean()), \
-            float(np.abs(self.y - self.y.mean()).mean())
 
 
 def mean_features(feats: list[dict]) -> dict:

@@ -1,6 +1,6 @@
 """Perceived age and identity of transforms, for every texture option (the figures behind the defaults).
 
-    python benchmarks/perceived_age.py [--settings relative,absolute,...] [--subjects N] [--null]
+    python benchmarks/perceived_age.py [--setting NAME ...] [--subjects N] [--null]
 
 Textured prototypes of the London faces aged <= 22 and >= 35 (full
 resolution); every young face is aged young -> old and every older face
@@ -98,7 +98,8 @@ def readers(faces, ids, a, young, old) -> list[Reader]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--subjects", type=int, default=0, help="at most this many subjects per direction (0 = all)")
-    ap.add_argument("--settings", default="", help="comma-separated names of settings (exact; default: all)")
+    ap.add_argument("--setting", action="append", default=[], choices=list(SETTINGS), metavar="NAME",
+                    help="one setting's name (repeat for several; default: all of them)")
     ap.add_argument("--null", action="store_true",
                     help="instead: the age offset of a null transform (between two halves of the young group)")
     args = ap.parse_args()
@@ -138,12 +139,8 @@ def main() -> None:
     if args.null:
         null_offset(faces, ids, a, young, reads)
         return
-    wanted = [k.strip() for k in args.settings.split(",") if k.strip()]
-    unknown = [k for k in wanted if k not in SETTINGS]
-    if unknown:
-        sys.exit(f"unknown settings {unknown}; choose from {list(SETTINGS)}")
     rows = []
-    for label in wanted or SETTINGS:
+    for label in args.setting or SETTINGS:
         opt = dict(SETTINGS[label])
         plain = opt.pop("plain", False)
         texture = opt.pop("texture", 1.0)
