@@ -174,35 +174,48 @@ class AgeProxy(_CrossValidated):
 class ModelAgeProxy(_CrossValidated):
     """The statistical face model's cross-validated age predictor (:mod:`facetex.model`, as
     ``benchmarks/model_age.py`` measures it): per fold, each part's PCA (99 % of its variance) is fitted
-    on the training faces and scaled to unit total variance, and a ridge regression predicts log age."""
+    on the training faces and scaled to unit total variance, and a ridge regression predicts log age
+    (``log=False``: age itself). ``features``: one dict of part features per real face."""
 
     PARTS = ("shape", "colour", "texture")
 
-    def __init__(self, features: list[dict], ages: np.ndarray, folds: int = 5, seed: int = 0):
+    def __init__(self, features: list[dict], ages: np.ndarray, folds: int = 5, seed: int = 0,
+                 parts=PARTS, log: bool = True):
         from sklearn.linear_model import RidgeCV
         from sklearn.model_selection import KFold
 
         from facetex.pca import PCAModel
 
         self.y = np.asarray(ages, float)
-        self.features = features
+        self.features, self.parts, self.log = features, tuple(parts), log
         self.fold_of = np.empty(len(self.y), int)
         self.models = []
         for k, (train, test) in enumerate(KFold(folds, shuffle=True, random_state=seed).split(self.y)):
             self.fold_of[test] = k
-            pcas = {p: PCAModel.fit(np.stack([features[i][p] for i in train]), 0.99) for p in self.PARTS}
-            X = np.stack([self._scores(pcas, features[i]) for i in train])
-            self.models.append((pcas, RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(X, np.log(self.y[train]))))
+            X = {p: np.stack([features[i][p] for i in train]) for p in self.parts}
+            pcas = {p: PCAModel.fit(X[p], 0.99) for p in self.parts}
+            y = np.log(self.y[train]) if log else self.y[train]
+            self.models.append((pcas, RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(self._scores(pcas, X), y)))
 
-    @staticmethod
-    def _scores(pcas: dict, feats: dict) -> np.ndarray:
-        return np.concatenate([pcas[p].project(np.atleast_2d(feats[p]))[0] / np.sqrt(pcas[p].total_variance)
-                               for p in ModelAgeProxy.PARTS])
+    def _scores(self, pcas: dict, X: dict) -> np.ndarray:
+        """``(n, k)`` the parts' PCA scores of ``X`` (part -> ``(n, d)``), each part at unit total variance."""
+        return np.hstack([pcas[p].project(X[p]) / np.sqrt(pcas[p].total_variance) for p in self.parts])
 
     def read(self, fold: int, feats: dict) -> float:
         """Age of one face's features by fold ``fold``'s model."""
         pcas, ridge = self.models[fold]
-        return float(np.exp(ridge.predict(self._scores(pcas, feats)[None])[0]))
+        pred = float(ridge.predict(self._scores(pcas, {p: np.atleast_2d(feats[p]) for p in self.parts}))[0])
+        return float(np.exp(pred)) if self.log else pred
+
+    def held_out(self) -> np.ndarray:
+        """Cross-validated predictions of every training face (each fold's faces in one batch)."""
+        out = np.empty(len(self.y))
+        for k, (pcas, ridge) in enumerate(self.models):
+            test = np.flatnonzero(self.fold_of == k)
+            pred = ridge.predict(self._scores(pcas, {p: np.stack([self.features[i][p] for i in test])
+                                                     for p in self.parts}))
+            out[test] = np.exp(pred) if self.log else pred
+        return out
 
 
 def mean_features(feats: list[dict]) -> dict:

@@ -31,6 +31,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from common import DATA, ages, table  # noqa: E402
+from instruments import ModelAgeProxy  # noqa: E402
 
 from facetex.face import read_face  # noqa: E402
 from facetex.model import PARTS, ModelFrame  # noqa: E402
@@ -38,34 +39,32 @@ from facetex.parallel import imap  # noqa: E402
 from facetex.pca import PCAModel  # noqa: E402
 
 
-def cv(features: dict, y: np.ndarray, parts, repeats: int, classify: bool = False, log: bool = False):
-    from sklearn.linear_model import LogisticRegressionCV, RidgeCV
+def cv(feats: list[dict], y: np.ndarray, parts, repeats: int, classify: bool = False, log: bool = False):
+    """Mean r and MAE (or AUC, ``classify``) over ``repeats`` 5-fold splits of ``feats`` (one dict per face)."""
+    from sklearn.linear_model import LogisticRegressionCV
     from sklearn.metrics import roc_auc_score
     from sklearn.model_selection import KFold
 
+    if not classify:
+        preds = [ModelAgeProxy(feats, y, seed=r, parts=parts, log=log).held_out() for r in range(repeats)]
+        return (float(np.mean([np.corrcoef(p, y)[0, 1] for p in preds])),
+                float(np.mean([np.abs(p - y).mean() for p in preds])))
+    F = {p: np.stack([f[p] for f in feats]) for p in parts}
     preds = np.zeros((repeats, len(y)))
     for r in range(repeats):
         for train, test in KFold(5, shuffle=True, random_state=r).split(y):
             tr, te = [], []
             for p in parts:
-                pca = PCAModel.fit(features[p][train], 0.99)
+                pca = PCAModel.fit(F[p][train], 0.99)
                 # Scores as they are (the leading components carry the most), each part scaled to unit
                 # total variance so that no part outweighs another by its units alone.
                 k = np.sqrt(pca.total_variance)
-                tr.append(pca.project(features[p][train]) / k)
-                te.append(pca.project(features[p][test]) / k)
-            Xtr, Xte = np.hstack(tr), np.hstack(te)
-            if classify:
-                m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000, scoring="neg_log_loss").fit(Xtr, y[train])
-                preds[r, test] = m.predict_proba(Xte)[:, 1]
-            else:
-                m = RidgeCV(alphas=np.logspace(-3, 4, 29)).fit(Xtr, np.log(y[train]) if log else y[train])
-                preds[r, test] = np.exp(m.predict(Xte)) if log else m.predict(Xte)
-    if classify:
-        return float(np.mean([roc_auc_score(y, p) for p in preds]))
-    rs = [np.corrcoef(p, y)[0, 1] for p in preds]
-    maes = [np.abs(p - y).mean() for p in preds]
-    return float(np.mean(rs)), float(np.mean(maes))
+                tr.append(pca.project(F[p][train]) / k)
+                te.append(pca.project(F[p][test]) / k)
+            m = LogisticRegressionCV(Cs=np.logspace(-3, 2, 11), max_iter=2000, scoring="neg_log_loss").fit(
+                np.hstack(tr), y[train])
+            preds[r, test] = m.predict_proba(np.hstack(te))[:, 1]
+    return float(np.mean([roc_auc_score(y, p) for p in preds]))
 
 
 def main() -> None:
@@ -78,12 +77,11 @@ def main() -> None:
     frame = ModelFrame.from_faces(faces)
     frame.features(faces[0])
     feats = list(imap(frame.features, faces))
-    F = {p: np.stack([f[p] for f in feats]) for p in PARTS}
     y = np.array([a[i] for i in ids], float)
     rows = [("predict the mean", "", f"{np.abs(y - y.mean()).mean():.2f}", "", "")]
     for parts in (["shape"], ["colour"], ["texture"], ["colour", "texture"], ["shape", "colour", "texture"]):
-        r, mae = cv(F, y, parts, args.repeats, log=True)
-        r_lin, mae_lin = cv(F, y, parts, args.repeats)
+        r, mae = cv(feats, y, parts, args.repeats, log=True)
+        r_lin, mae_lin = cv(feats, y, parts, args.repeats)
         rows.append((" + ".join(parts), f"{r:.3f}", f"{mae:.2f}", f"{r_lin:.3f}", f"{mae_lin:.2f}"))
     table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r (log age)", "MAE y",
                  "r (age)", "MAE y"))
@@ -92,7 +90,7 @@ def main() -> None:
     with open(DATA / "london_info.csv") as fh:
         sex = {r["face_id"]: r["face_gender"] for r in csv.DictReader(fh)}
     s = np.array([sex[i] == "male" for i in ids], float)
-    print(f"sex AUC (all three parts): {cv(F, s, PARTS, max(2, args.repeats // 4), classify=True):.3f}")
+    print(f"sex AUC (all three parts): {cv(feats, s, PARTS, max(2, args.repeats // 4), classify=True):.3f}")
 
 
 if __name__ == "__main__":
