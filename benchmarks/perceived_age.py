@@ -83,12 +83,11 @@ class Reader:
         return sign * (self.proxy.predict(k, out_feats) - self.held[k]) / self.gaps[self.proxy.fold_of[k]]
 
 
-def readers(faces, ids, a, young, old) -> list[Reader]:
+def readers(faces, ids, a, young, old, frame: Frame) -> list[Reader]:
     y = np.array([a[i] for i in ids])
     mframe = ModelFrame.from_faces(faces)
     mframe.features(faces[0])  # prepared once, before the threads share it
     mfeats = list(imap(mframe.features, faces))
-    frame = Frame(faces)
     pfeats = list(imap(lambda f: age_features(frame, f), faces))
     return [Reader("model", mframe.features, ModelAgeProxy(mfeats, y), mean_features, mfeats, young, old),
             Reader("proxy", lambda f: age_features(frame, f), AgeProxy(np.stack(pfeats), y),
@@ -109,8 +108,8 @@ def main() -> None:
     t0 = time.perf_counter()
     young = [k for k, i in enumerate(ids) if a[i] <= 22]
     old = [k for k, i in enumerate(ids) if a[i] >= 35]
-    reads = readers(faces, ids, a, young, old)
     frame = Frame(faces)
+    reads = readers(faces, ids, a, young, old, frame)
     idents = list(imap(lambda f: identity_features(frame, f), faces))
     ident = IdentityProxy(idents)
     for r in reads:
