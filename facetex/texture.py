@@ -187,7 +187,8 @@ def carried_magnitudes(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, *,
         # The maps taken at the centres of the output's half-octave pixels, in the own box's
         # half-octave pixels (each side resampled by its own exact factor).
         h, w = half_octave_size(mapx.shape)
-        (bh, bw), (sh, sw) = box[3:1:-1], half_octave_size(box[3:1:-1])
+        bw, bh = box[2:]
+        sh, sw = half_octave_size((bh, bw))
         mapx, mapy = (cv2.resize(m, (w, h), interpolation=cv2.INTER_LINEAR) for m in (mapx, mapy))
         mapx = (mapx + np.float32(0.5)) * np.float32(sw / bw) - np.float32(0.5)
         mapy = (mapy + np.float32(0.5)) * np.float32(sh / bh) - np.float32(0.5)

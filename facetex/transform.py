@@ -178,11 +178,10 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
             [(source, maps_p1, True)] * (topt.mode == "relative")
         inputs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * half
         sigmas = list(imap(magnitudes, inputs))
-        (sig_s, sig_p2, *sig_p1), halves = sigmas[:len(faces)], sigmas[len(faces):]
-        tex = transform_texture(crop(out), sig_s, sig_p1[0] if sig_p1 else None, sig_p2,
-                                local.with_points(local.points - [bx, by]), amount=texture, options=topt,
-                                layout=subject.layout,
-                                half=(halves[0], halves[2] if len(halves) > 2 else None, halves[1]) if half else None)
+        roles = lambda s: (s[0], s[2] if len(s) > 2 else None, s[1])  # noqa: E731  (subject, source, destination)
+        tex = transform_texture(crop(out), *roles(sigmas[:len(faces)]), local.with_points(local.points - [bx, by]),
+                                amount=texture, options=topt, layout=subject.layout,
+                                half=roles(sigmas[len(faces):]) if half else None)
         out = out.copy() if out is c_s else out
         out[by:by + bh, bx:bx + bw] = tex
     if alpha is not None:
