@@ -38,13 +38,16 @@ def orientation_votes(image: np.ndarray) -> np.ndarray:
     pos = ang * np.float32(BINS / (2 * np.pi))
     out = np.empty((BINS,) + pos.shape, np.float32)
     d = np.empty_like(pos)
-    for b in range(BINS):  # a triangle of half-width one bin, around the circle: dense, no scatter
-        np.subtract(pos, np.float32(b), out=d)
-        np.abs(d, out=d)
-        np.minimum(d, np.float32(BINS) - d, out=d)
-        np.subtract(np.float32(1), d, out=d)
-        np.maximum(d, 0, out=d)
-        np.multiply(d, mag, out=out[b])
+    # A triangle of half-width one bin around each bin centre, dense (no scatter). OpenCV's element-wise
+    # operations take half the time numpy's do here; only bin 0 wraps round the circle.
+    for b in range(BINS):
+        if b == 0:
+            cv2.min(pos, np.float32(BINS) - pos, dst=d)
+        else:
+            cv2.absdiff(pos, (float(b), 0.0, 0.0, 0.0), dst=d)
+        cv2.subtract((1.0, 0.0, 0.0, 0.0), d, dst=d)
+        cv2.max(d, (0.0, 0.0, 0.0, 0.0), dst=d)
+        cv2.multiply(d, mag, dst=out[b])
     return out
 
 
@@ -69,16 +72,11 @@ def describe(channels: np.ndarray, points: np.ndarray, cell: float, cells: int =
     """
     off = (np.arange(cells) - (cells - 1) / 2) * cell
     gy, gx = np.meshgrid(off, off, indexing="ij")
-    pos = points[:, None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1)[None]  # (n, c*c, 2)
-    _, h, w = channels.shape
-    x = np.clip(pos[..., 0], 0, w - 1.001)
-    y = np.clip(pos[..., 1], 0, h - 1.001)
-    x0, y0 = np.floor(x).astype(np.intp), np.floor(y).astype(np.intp)
-    fx, fy = (x - x0).astype(np.float32), (y - y0).astype(np.float32)
-    flat = channels.reshape(BINS, -1)
-    i00 = y0 * w + x0
-    v = (flat[:, i00] * ((1 - fx) * (1 - fy)) + flat[:, i00 + 1] * (fx * (1 - fy))
-         + flat[:, i00 + w] * ((1 - fx) * fy) + flat[:, i00 + w + 1] * (fx * fy))  # (BINS, n, c*c)
+    pos = (points[:, None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1)[None]).astype(np.float32)  # (n, c*c, 2)
+    # Bilinear samples, the border replicated; remap is twice as fast as numpy's gathers (its weights
+    # are quantised to 1/32 px, a change of 1e-6 in the smooth channels).
+    v = np.stack([cv2.remap(ch, pos[..., 0], pos[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                  for ch in channels])  # (BINS, n, c*c)
     d = v.transpose(1, 2, 0).reshape(len(points), -1)
     d /= np.linalg.norm(d, axis=1, keepdims=True) + 1e-6
     np.minimum(d, CLIP, out=d)

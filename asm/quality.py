@@ -141,8 +141,7 @@ def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tup
         out = cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
         return out, pts @ M[:, :2].T + M[:, 2]
     if kind == "blurred":
-        sigma = 0.04 * float(np.hypot(*(hi - lo)))
-        return cv2.GaussianBlur(img, (0, 0), sigma), pts
+        return _wide_blur(img, 0.04 * float(np.hypot(*(hi - lo)))), pts
     if kind == "occluded":
         out = img.copy()
         side = rng.integers(3)
@@ -155,6 +154,20 @@ def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tup
         out = cv2.resize(img, (max(1, w // 4), max(1, h // 4)), interpolation=cv2.INTER_AREA)
         return out, (pts + 0.5) / 4 - 0.5
     raise ValueError(f"unknown hard case {kind!r} (use {', '.join(HARD_CASES)})")
+
+
+def _wide_blur(image: np.ndarray, sigma: float) -> np.ndarray:
+    """A Gaussian blur of ``sigma`` pixels, applied to a copy reduced by up to ``sigma / 3``.
+
+    A wide kernel at full resolution took a second a face; what it leaves
+    varies over far more than the reduction's pixels.
+    """
+    h, w = image.shape[:2]
+    f = 2 ** max(0, int(np.log2(max(sigma / 3, 1.0))))
+    if f == 1:
+        return cv2.GaussianBlur(image, (0, 0), sigma)
+    small = cv2.resize(image, (max(1, round(w / f)), max(1, round(h / f))), interpolation=cv2.INTER_AREA)
+    return cv2.resize(cv2.GaussianBlur(small, (0, 0), sigma / f), (w, h), interpolation=cv2.INTER_LINEAR)
 
 
 def calibrate(faces, fold_model, workers=None, progress=False, folds: int = 2) -> QualityModel:
