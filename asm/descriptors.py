@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
+from scipy.linalg import cho_factor, cho_solve
 
 BINS = 8
 CELLS = 4
@@ -156,7 +157,13 @@ class RidgeSums:
         a = self.xtx.astype(np.float64)
         diag = np.arange(d - 1)  # not the bias, the descriptor's last entry
         a[:, diag, diag] += ridge
-        return RegressionModel(np.linalg.solve(a, self.xty.astype(np.float64)).astype(np.float32), float(cell))
+        b = self.xty.astype(np.float64)
+        try:  # the system is positive definite: Cholesky, point by point, is twice as fast as a batched LU
+            w = np.stack([cho_solve(cho_factor(ai, check_finite=False), bi, check_finite=False)
+                          for ai, bi in zip(a, b)])
+        except np.linalg.LinAlgError:  # not numerically so (a degenerate training set)
+            w = np.linalg.solve(a, b)
+        return RegressionModel(w.astype(np.float32), float(cell))
 
 
 def fit_regression(descriptors: np.ndarray, displacements: np.ndarray, cell: float,

@@ -170,6 +170,18 @@ def _wide_blur(image: np.ndarray, sigma: float) -> np.ndarray:
     return cv2.resize(cv2.GaussianBlur(small, (0, 0), sigma / f), (w, h), interpolation=cv2.INTER_LINEAR)
 
 
+def fold_split(n: int, folds: int) -> list[tuple[list[int], list[int]]]:
+    """``(held, rest)`` face indices of each of ``folds`` folds of ``n`` faces (every ``folds``-th face
+    held out); folds that would leave fewer than 3 faces to train on, or none to fit, are left out."""
+    out = []
+    for k in range(folds):
+        held = [i for i in range(n) if i % folds == k]
+        rest = [i for i in range(n) if i % folds != k]
+        if len(rest) >= 3 and held:
+            out.append((held, rest))
+    return out
+
+
 def calibrate(faces, fold_model, workers=None, progress=False, folds: int = 2) -> QualityModel:
     """Learn the :class:`QualityModel` from held-out fits.
 
@@ -187,13 +199,9 @@ def calibrate(faces, fold_model, workers=None, progress=False, folds: int = 2) -
 
     faces = list(faces)
     jobs = []
-    for k in range(folds):
-        held = [f for i, f in enumerate(faces) if i % folds == k]
-        rest = [i for i in range(len(faces)) if i % folds != k]
-        if len(rest) < 3 or not held:
-            continue
+    for held, rest in fold_split(len(faces), folds):
         part = fold_model(rest)
-        for f in held:
+        for f in (faces[i] for i in held):
             n = len(jobs)
             jobs.append((part, f, HARD_CASES[(n // 3) % len(HARD_CASES)] if n % 3 == 2 else None, n))
 

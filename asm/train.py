@@ -131,18 +131,29 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         return out, det, tuple(np.stack(part) for part in drawn) if cascade else None
 
     per_face = list(track(imap(descriptors, enumerate(faces), workers), len(faces), "train", progress))
-    _fit(model, per_face, workers, progress)
-    if settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds:
-        from .quality import calibrate
+    quality = settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds
+    if quality:
+        from .quality import calibrate, fold_split
+        splits = fold_split(len(faces), settings.quality_folds)
+    # The cascade of the full model and those of the half-models that learn the quality score are
+    # trained together: every stage's orientation channels of a frame serve them all.
+    subsets = [(list(range(len(faces))), settings.cascade_perturbations)]
+    if quality:
+        subsets += [(rest, settings.cascade_perturbations // 2) for _, rest in splits]
+    drawn = [d for _, _, d in per_face]
+    cascades = _train_cascades(settings, drawn, subsets, workers, progress) if cascade else [[]] * len(subsets)
+    _fit(model, per_face, cascades[0])
+    if quality:
+        fold_cascades = {tuple(rest): c for (rest, _), c in zip(subsets[1:], cascades[1:])}
 
         def fold_model(idx) -> ASMModel:
-            # A model of the faces ``idx`` from what the pass above drew: their descriptors, half their
-            # cascade frames and their detections, and a shape model of their shapes aligned to the full
-            # mean (so the frames are the same). Only the solves are repeated.
+            # A model of the faces ``idx`` from what the pass above drew: their descriptors, their cascade
+            # (trained on half their frames, above) and their detections, and a shape model of their
+            # shapes aligned to the full mean (so the frames are the same). Only the solves are repeated.
             part = ASMModel(layout=layout, settings=settings, profiles=[], init_scale=1.0, init_offset=np.zeros(2),
                             shape=train_shape_model(shapes(idx), settings.variance_kept, settings.limit,
                                                     mean=shape.mean))
-            _fit(part, [per_face[k] for k in idx], workers, False, frames=settings.cascade_perturbations // 2)
+            _fit(part, [per_face[k] for k in idx], fold_cascades[tuple(idx)])
             return part
 
         model.quality = calibrate(faces, fold_model, workers, progress, settings.quality_folds)
@@ -152,12 +163,12 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     return model
 
 
-def _fit(model: ASMModel, per_face: list, workers, progress, frames: int | None = None) -> None:
-    """Fill ``model``'s levels, cascade and detector initialisation from the training pass's results.
+def _fit(model: ASMModel, per_face: list, cascade: list) -> None:
+    """Fill ``model``'s levels and detector initialisation from the training pass's results.
 
     ``per_face``: per face, ``(levels' samples per view, detector sample,
-    cascade frames)``. ``frames``: train the cascade on the first ``frames``
-    of every view's perturbed frames (default all).
+    cascade frames)``. ``cascade``: its refining stages, already trained
+    (:func:`_train_cascades`).
     """
     st = model.settings
     hog = st.appearance == "hog"
@@ -169,12 +180,7 @@ def _fit(model: ASMModel, per_face: list, workers, progress, frames: int | None 
         profiles.append(fit_regression(a, b, st.cell, st.ridge) if hog else
                         fit_profile_model(a, b, st.half, has_normal))
     model.profiles = profiles
-    drawn = [d for _, _, d in per_face if d is not None]
-    if drawn:
-        if frames is not None and frames < st.cascade_perturbations:
-            keep = [k for k in range(len(drawn[0][0])) if k % st.cascade_perturbations < max(1, frames)]
-            drawn = [tuple(part[keep] for part in d) for d in drawn]
-        model.cascade = _train_cascade(model, drawn, workers, progress)
+    model.cascade = list(cascade)
     inits = np.array([d for _, d, _ in per_face if d is not None])
     if len(inits) == 0:
         raise FacetexError("the face detector found none of the training faces")
@@ -203,35 +209,54 @@ def _cascade_frames(pyr, pose, pts, model: ASMModel, rng, unit: float):
     return frames, truths, starts
 
 
-def _train_cascade(model: ASMModel, drawn: list, workers, progress) -> list:
-    """The refining stages, each fitted to the residuals the stages before it leave.
+def _train_cascades(st: Settings, drawn: list, subsets: list, workers, progress) -> list[list]:
+    """Refining cascades, each stage fitted to the residuals the stages before it leave.
 
-    ``drawn``: per face, its :func:`_cascade_frames` stacked ``(frames, truths,
-    starts)``. The current points and the last stage's descriptors (float16)
-    are kept with the frames, so a stage's moves are one product per frame.
-    The regressions accumulate sums (:class:`RidgeSums`).
+    ``drawn``: per face, its :func:`_cascade_frames` stacked ``(frames,
+    truths, starts)``. ``subsets``: per cascade, ``(faces, frames)``: it is
+    trained on those faces' first ``frames`` frames of every view. Returns
+    the cascades' stages (RegressionModel lists), in the order of ``subsets``.
+    A frame's orientation channels at a stage serve every cascade that uses
+    it (the stages' cells are shared). The current points and the last
+    stage's descriptors (float16) are kept with the frames, so a stage's
+    moves are one product per frame; the regressions accumulate sums
+    (:class:`RidgeSums`).
     """
-    st = model.settings
-    stages: list = []
-    kept = [(frames, truth, start.copy(), None) for frames, truth, start in drawn]  # + current points, descriptors
+    stages: list[list] = [[] for _ in subsets]
+    views = {}  # (cascade, face) -> (frame indices, current points, last descriptors)
+    for c, (members, frames) in enumerate(subsets):
+        for k in members:
+            n = len(drawn[k][0])
+            views[c, k] = (np.array([f for f in range(n) if f % st.cascade_perturbations < max(1, frames)]),
+                           drawn[k][2].copy(), None)
+    users = {k: [c for c, (members, _) in enumerate(subsets) if k in set(members)] for k in range(len(drawn))}
 
     def stage_samples(k: int):
-        cell, cells = st.cascade[len(stages)]
-        canons, truth, cur, X = kept[k]
-        if X is not None:  # move by the stage just trained
-            for f in range(len(cur)):
-                move = np.einsum("nd,ndk->nk", X[f].astype(np.float32), stages[-1].weights)
-                cur[f] = cur[f] + capped(move, st.search)[0]
-        X = np.stack([describe(orientation_channels(c.astype(np.float32) / np.float32(255), cell), p, cell, cells)
-                      for c, p in zip(canons, cur)])
-        kept[k] = (canons, truth, cur, X.astype(np.float16))
-        return X, truth - cur
+        cell, cells = st.cascade[len(stages[0])]
+        canons, truth, _ = drawn[k]
+        channels = {}
+        out = []
+        for c in users[k]:
+            idx, cur, X = views[c, k]
+            if X is not None:  # move by the stage just trained
+                for j in range(len(idx)):
+                    move = np.einsum("nd,ndk->nk", X[j].astype(np.float32), stages[c][-1].weights)
+                    cur[idx[j]] = cur[idx[j]] + capped(move, st.search)[0]
+            for f in idx:
+                if f not in channels:
+                    channels[f] = orientation_channels(canons[f].astype(np.float32) / np.float32(255), cell)
+            X = np.stack([describe(channels[f], cur[f], cell, cells) for f in idx])
+            views[c, k] = (idx, cur, X.astype(np.float16))
+            out.append((c, X, truth[idx] - cur[idx]))
+        return out
 
-    for k, (cell, _) in enumerate(st.cascade):
-        sums = RidgeSums()
-        for X, Y in track(imap(stage_samples, range(len(kept)), workers), len(kept), f"cascade {k + 1}", progress):
-            sums.add(X, Y)
-        stages.append(sums.solve(cell, st.cascade_ridge))
+    for s, (cell, _) in enumerate(st.cascade):
+        sums = [RidgeSums() for _ in subsets]
+        for part in track(imap(stage_samples, range(len(drawn)), workers), len(drawn), f"cascade {s + 1}", progress):
+            for c, X, Y in part:
+                sums[c].add(X, Y)
+        for c in range(len(subsets)):
+            stages[c].append(sums[c].solve(cell, st.cascade_ridge))
     return stages
 
 
