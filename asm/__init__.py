@@ -59,8 +59,6 @@ def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarr
 
 
 FACES = ("largest", "all")
-#: With ``faces="largest"``, faces this large (fraction of the short side) are looked for first.
-QUICK_MIN_FACE = 0.25
 
 
 def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "largest",
@@ -73,7 +71,7 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     detector. Each fit carries per-point scores and, if the model has a
     quality model, the expected NME. An empty list: no face found.
     """
-    from .detect import detect_faces
+    from .detect import search_starts
     from .frame import grey_pyramid
     from .quality import Fit, diagnose
     from .search import initial_pose, pose_from_pupils, search
@@ -87,16 +85,8 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     if pupils is not None:
         starts = [(pose_from_pupils(model, pupils), True, None)]
     else:
-        dets = []
-        if faces == "largest":  # a portrait's face is big: look for big faces first (8x faster)
-            dets = [d for d in detect_faces(image, min_face=QUICK_MIN_FACE, rotations=()) if d.confirmed]
-        kept = []
-        for d in dets or detect_faces(image):  # largest (confirmed) first
-            if all(np.hypot(*(d.centre - k.centre)) > 0.5 * max(d.width, k.width) for k in kept):
-                kept.append(d)
-        if faces == "largest":
-            kept = kept[:1]
-        starts = [(initial_pose(model, d.centre, d.width, d.angle), d.confirmed, d) for d in kept]
+        starts = [(initial_pose(model, d.centre, d.width, d.angle), d.confirmed, d)
+                  for d in search_starts(image, faces == "largest")]
     fits = []
     for pose, confirmed, det in starts:
         state: dict = {}

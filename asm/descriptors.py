@@ -125,6 +125,7 @@ class RidgeSums:
     """
 
     POOL = 256
+    CHUNK = 16
 
     def __init__(self):
         self.xtx = self.xty = None
@@ -142,28 +143,30 @@ class RidgeSums:
         X = np.concatenate([x for x, _ in self._pending]).transpose(1, 0, 2)  # (n, N, d)
         Y = np.concatenate([y for _, y in self._pending]).transpose(1, 0, 2)
         self._pending = []
-        Xt = X.transpose(0, 2, 1)
-        xtx, xty = Xt @ X, Xt @ Y
+        n, _, d = X.shape
         if self.xtx is None:
-            self.xtx, self.xty = xtx, xty
-        else:
-            self.xtx += xtx
-            self.xty += xty
+            self.xtx, self.xty = np.zeros((n, d, d), np.float32), np.zeros((n, d, Y.shape[2]), np.float32)
+        for i in range(0, n, self.CHUNK):  # a few points at a time: the products' temporaries stay small
+            Xi = np.ascontiguousarray(X[i:i + self.CHUNK])
+            Xt = Xi.transpose(0, 2, 1)
+            self.xtx[i:i + self.CHUNK] += Xt @ Xi
+            self.xty[i:i + self.CHUNK] += Xt @ Y[i:i + self.CHUNK]
 
     def solve(self, cell: float, ridge: float = 1.0) -> RegressionModel:
         """The per-point ridge solution (the bias, the descriptor's last entry, is not shrunk)."""
         self._flush()
         d = self.xtx.shape[-1]
-        a = self.xtx.astype(np.float64)
-        diag = np.arange(d - 1)  # not the bias, the descriptor's last entry
-        a[:, diag, diag] += ridge
-        b = self.xty.astype(np.float64)
-        try:  # the system is positive definite: Cholesky, point by point, is twice as fast as a batched LU
-            w = np.stack([cho_solve(cho_factor(ai, check_finite=False), bi, check_finite=False)
-                          for ai, bi in zip(a, b)])
-        except np.linalg.LinAlgError:  # not numerically so (a degenerate training set)
-            w = np.linalg.solve(a, b)
-        return RegressionModel(w.astype(np.float32), float(cell))
+        shrink = np.full(d, float(ridge))
+        shrink[-1] = 0.0  # not the bias, the descriptor's last entry
+        w = np.empty(self.xty.shape, np.float32)
+        for i, (xtx, xty) in enumerate(zip(self.xtx, self.xty)):  # point by point: float64 for one at a time
+            a = xtx.astype(np.float64) + np.diag(shrink)
+            b = xty.astype(np.float64)
+            try:  # positive definite: Cholesky is twice as fast as LU
+                w[i] = cho_solve(cho_factor(a, check_finite=False), b, check_finite=False)
+            except np.linalg.LinAlgError:  # not numerically so (a degenerate training set)
+                w[i] = np.linalg.solve(a, b)
+        return RegressionModel(w, float(cell))
 
 
 def fit_regression(descriptors: np.ndarray, displacements: np.ndarray, cell: float,

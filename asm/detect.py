@@ -123,3 +123,22 @@ def detect_faces(image: np.ndarray, min_face: float = MIN_FACE, rotations=ROTATI
         if any(d.confirmed for d in found):
             break
     return sorted(found, key=lambda d: (not d.confirmed, -d.width))
+
+
+#: When only the largest face is wanted, faces this large (fraction of the short side) are looked for first.
+QUICK_MIN_FACE = 0.25
+
+
+def search_starts(image: np.ndarray, largest: bool = True) -> list[Detection]:
+    """The detections a search starts from, largest (confirmed) first, none overlapping a larger one.
+
+    ``largest``: at most one, and big confirmed faces are looked for first
+    (a portrait's face is big: 8x faster than the full search). Training
+    relates the true pose to these same boxes.
+    """
+    dets = [d for d in detect_faces(image, min_face=QUICK_MIN_FACE, rotations=()) if d.confirmed] if largest else []
+    kept: list[Detection] = []
+    for d in dets or detect_faces(image):
+        if all(np.hypot(*(d.centre - k.centre)) > 0.5 * max(d.width, k.width) for k in kept):
+            kept.append(d)
+    return kept[:1] if largest else kept

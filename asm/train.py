@@ -40,7 +40,7 @@ from facetex.progress import track
 
 from .appearance import fit_profile_model, normals, profiles_1d, profiles_2d
 from .descriptors import RidgeSums, capped, describe, fit_regression, orientation_channels
-from .detect import detect_faces
+from .detect import search_starts
 from .frame import canonical_image, grey_pyramid, pose_scale, to_canonical
 from .model import ASMModel, Settings
 from .shape_model import train_shape_model
@@ -299,14 +299,21 @@ def _regression_samples(pyr, pose, pts, mean, scale, centre, size, settings: Set
 
 
 def _init_sample(image: np.ndarray, points: np.ndarray, mean: np.ndarray):
-    """(scale per box width, offset x, offset y) of the true pose relative to the detector box."""
-    dets = detect_faces(image)
-    if not dets:
-        return None
+    """(scale per box width, offset x, offset y) of the true pose relative to the detector box.
+
+    The box is the one a search of the image would start from (the largest
+    face), or, if that is another face, the nearest of all detections.
+    """
     pose = align.similarity_fit(mean, points)
     origin = pose[1]
-    det = min(dets, key=lambda d: np.hypot(*(d.centre - origin)))
-    if np.hypot(*(det.centre - origin)) > det.width:  # not this face
+    det = None
+    for largest in (True, False):
+        dets = search_starts(image, largest)
+        det = min(dets, key=lambda d: np.hypot(*(d.centre - origin)), default=None)
+        if det is not None and np.hypot(*(det.centre - origin)) <= det.width:
+            break
+        det = None  # not this face
+    if det is None:
         return None
     c, s = np.cos(-det.angle), np.sin(-det.angle)
     rel = np.array([[c, -s], [s, c]]) @ (origin - det.centre) / det.width
