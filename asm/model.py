@@ -63,11 +63,11 @@ class Settings:
     perturbations: int = 6
     ridge: float = 1.0
     quality_folds: int = 2  # held-out folds for learning the fit-quality score (0: none)
-    cascade: tuple = ((8.0, 6), (5.0, 6), (4.0, 8))  # refining stages (cell, cells), hog only; () for none
+    cascade: tuple = ((8.0, 6), (4.0, 8), (2.0, 8))  # refining stages (cell, cells), hog only; () for none
     cascade_perturbations: int = 6
     cascade_spread: float = 0.3
     cascade_jitter: float = 2.0
-    cascade_ridge: float = 10.0
+    cascade_ridge: float = 5.0
 
     def to_dict(self) -> dict:
         d = dict(self.__dict__)
