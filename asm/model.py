@@ -65,8 +65,8 @@ class Settings:
     quality_folds: int = 2  # held-out folds for learning the fit-quality score (0: none)
     cascade: tuple = ((8.0, 6), (4.0, 8), (2.0, 8))  # refining stages (cell, cells), hog only; () for none
     cascade_perturbations: int = 6
-    cascade_spread: float = 0.3
-    cascade_jitter: float = 2.0
+    cascade_spread: float = 0.2
+    cascade_jitter: float = 3.0
     cascade_ridge: float = 5.0
 
     def to_dict(self) -> dict:

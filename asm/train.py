@@ -149,7 +149,7 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         def fold_model(idx) -> ASMModel:
             # A model of the faces ``idx`` from what the pass above drew: their descriptors, their cascade
             # (trained on half their frames, above) and their detections, and a shape model of their
-            # shapes aligned to the full mean (so the frames are the same). Only the solves are repeated.
+            # shapes aligned to the full mean (so the frames are the same). Only the levels' solves are repeated.
             part = ASMModel(layout=layout, settings=settings, profiles=[], init_scale=1.0, init_offset=np.zeros(2),
                             shape=train_shape_model(shapes(idx), settings.variance_kept, settings.limit,
                                                     mean=shape.mean))
@@ -229,7 +229,8 @@ def _train_cascades(st: Settings, drawn: list, subsets: list, workers, progress)
             n = len(drawn[k][0])
             views[c, k] = (np.array([f for f in range(n) if f % st.cascade_perturbations < max(1, frames)]),
                            drawn[k][2].copy(), None)
-    users = {k: [c for c, (members, _) in enumerate(subsets) if k in set(members)] for k in range(len(drawn))}
+    member = [set(members) for members, _ in subsets]
+    users = {k: [c for c in range(len(subsets)) if k in member[c]] for k in range(len(drawn))}  # cascades per face
 
     def stage_samples(k: int):
         cell, cells = st.cascade[len(stages[0])]

@@ -210,13 +210,13 @@ def test_london_split_accuracy(split_model, test_faces):
     report = evaluate(preds, {f.name: f.points for f in test_faces}, split_model.layout)
     print("\n".join(report.lines()))
     assert len(report.per_face) == 20
-    assert report.mean <= 0.037  # reached 0.0356 (0.0398 before the refining cascade)
+    assert report.mean <= 0.037  # reached 0.0352 (0.0398 before the refining cascade)
     assert report.per_face.max() <= 0.065  # reached 0.053
     assert set(report.per_region) >= {"eyes", "brows", "nose", "mouth", "outline"}
     lay = split_model.layout
     inner = sorted({i for k, v in lay.regions.items() if k != "outline" for i in v})
     inner_nme = np.mean([nme(preds[f.name], f.points, lay.pupils, inner) for f in test_faces])
-    assert inner_nme <= 0.022, inner_nme  # reached 0.0212 on the 134 inner-face points (0.0253 before)
+    assert inner_nme <= 0.022, inner_nme  # reached 0.0210 on the 134 inner-face points (0.0253 before)
 
 
 @pytest.mark.parametrize("kind", ["rotated", "small"])
