@@ -76,8 +76,8 @@ def describe(channels: np.ndarray, points: np.ndarray, cell: float, cells: int =
     pos = (points[:, None, :] + np.stack([gx.ravel(), gy.ravel()], axis=1)[None]).astype(np.float32)  # (n, c*c, 2)
     # Bilinear samples, the border replicated; remap is twice as fast as numpy's gathers (its weights
     # are quantised to 1/32 px, a change of 1e-6 in the smooth channels).
-    v = np.stack([cv2.remap(ch, pos[..., 0], pos[..., 1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-                  for ch in channels])  # (BINS, n, c*c)
+    v = np.stack([cv2.remap(ch, pos, None, cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+                  for ch in channels])  # (BINS, n, c*c); pos is one two-channel map, not copied per channel
     d = v.transpose(1, 2, 0).reshape(len(points), -1)
     d /= np.linalg.norm(d, axis=1, keepdims=True) + 1e-6
     np.minimum(d, CLIP, out=d)
@@ -158,9 +158,10 @@ class RidgeSums:
         d = self.xtx.shape[-1]
         shrink = np.full(d, float(ridge))
         shrink[-1] = 0.0  # not the bias, the descriptor's last entry
+        shrink = np.diag(shrink)
         w = np.empty(self.xty.shape, np.float32)
         for i, (xtx, xty) in enumerate(zip(self.xtx, self.xty)):  # point by point: float64 for one at a time
-            a = xtx.astype(np.float64) + np.diag(shrink)
+            a = xtx.astype(np.float64) + shrink
             b = xty.astype(np.float64)
             try:  # positive definite: Cholesky is twice as fast as LU
                 w[i] = cho_solve(cho_factor(a, check_finite=False), b, check_finite=False)
