@@ -9,6 +9,12 @@ blurred, half-occluded, a quarter size). Reported: the Spearman correlation
 between the score and the true NME, and how many of the faces whose NME
 exceeds 1.5x the median are among the worst-scored 10 %. Targets: >= 0.6
 and >= 80 %.
+
+A batch holds only 4 or 5 such fits, some of them barely over the line, so
+one fit moves its figure by 20-25 %; the stress fits also make 20 batches
+(which face in five is hard, and which hard version), and their mean is
+printed too. ``--split K`` holds out the faces with index % 5 == K instead
+of 4.
 """
 
 from __future__ import annotations
@@ -71,6 +77,9 @@ def quality_table(model, faces, every_hard: bool = False, seed: int = 0) -> tupl
     bad = errors > 1.5 * np.median(errors)
     flagged = scores >= np.quantile(scores, 0.9)
     caught = float((bad & flagged).sum() / max(bad.sum(), 1))
+    figs = {"spearman": rho, "caught": caught, "bad": int(bad.sum()), "flagged": int(flagged.sum())}
+    if every_hard:
+        figs["batches"] = batch_figures(scores, errors, len(faces))
     for kind in ("as is", "mirrored") + HARD_CASES:
         k = kinds == kind
         if not k.any():
@@ -78,16 +87,44 @@ def quality_table(model, faces, every_hard: bool = False, seed: int = 0) -> tupl
         fin = np.isfinite(errors[k])
         rows.append((kind, int(k.sum()), f"{np.median(errors[k][fin]):.4f}", f"{np.median(scores[k][fin]):.4f}",
                      int((~fin).sum())))
-    return rows, {"spearman": rho, "caught": caught, "bad": int(bad.sum()), "flagged": int(flagged.sum())}
+    return rows, figs
+
+
+def batch_figures(scores: np.ndarray, errors: np.ndarray, n_faces: int) -> tuple[float, float]:
+    """Mean ``(Spearman, caught)`` over the 20 batches the stress fits make (fits in :func:`cases` order, every
+    face as is, mirrored, then each hard version): one face in five (5 choices) also hard (4 rotations of the
+    hard versions over those faces)."""
+    from scipy.stats import spearmanr
+
+    from asm.quality import HARD_CASES
+
+    per = 2 + len(HARD_CASES)
+    out = []
+    for first in range(5):
+        for shift in range(len(HARD_CASES)):
+            idx = []
+            for k in range(n_faces):
+                idx += [per * k, per * k + 1]
+                if k % 5 == first:
+                    idx.append(per * k + 2 + (k // 5 + shift) % len(HARD_CASES))
+            s, e = scores[idx], errors[idx]
+            bad = e > 1.5 * np.median(e)
+            out.append((spearmanr(s, e).statistic, (bad & (s >= np.quantile(s, 0.9))).sum() / max(bad.sum(), 1)))
+    return tuple(float(v) for v in np.mean(out, axis=0))
 
 
 def main() -> None:
+    import argparse
+
     import asm
     from facetex.face import read_face
 
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--split", type=int, default=4, choices=range(5), help="test faces: index %% 5 == SPLIT")
+    split = ap.parse_args().split
     ids = sorted(p.stem.split("_")[0] for p in DATA.glob("*_03.tem"))
-    train = [read_face(DATA / f"{i}_03.jpg") for k, i in enumerate(ids) if k % 5 != 4]
-    test = [read_face(DATA / f"{i}_03.jpg") for k, i in enumerate(ids) if k % 5 == 4]
+    train = [read_face(DATA / f"{i}_03.jpg") for k, i in enumerate(ids) if k % 5 != split]
+    test = [read_face(DATA / f"{i}_03.jpg") for k, i in enumerate(ids) if k % 5 == split]
     t0 = time.perf_counter()
     model = asm.train(train)
     print(f"trained (quality score included) in {time.perf_counter() - t0:.1f} s")
@@ -99,6 +136,9 @@ def main() -> None:
         print(f"Spearman(score, NME) = {figs['spearman']:.2f} (target >= 0.6); the worst-scored 10 % "
               f"({figs['flagged']} fits) catch {figs['caught']:.0%} of the {figs['bad']} fits with NME > 1.5x "
               f"the median (target >= 80 %)")
+        if "batches" in figs:
+            rho, caught = figs["batches"]
+            print(f"the 20 batches these fits make: mean Spearman {rho:.2f}, mean caught {caught:.0%}")
 
 
 if __name__ == "__main__":
