@@ -13,7 +13,15 @@ about the cases that go wrong. Its inputs (:data:`FEATURES`):
 - the shape's distance from the mean shape, mean ``b_i^2 / lambda_i`` (log);
 - the face's inter-pupil distance in image pixels (log): small faces are harder;
 - the finest canonical image's gradient energy relative to its contrast (blur);
-- whether the detector's box was confirmed by two eyes.
+- whether the detector's box was confirmed by two eyes;
+- the 90th percentile of how far the final points lie off the shape model
+  (the refining cascade moves points off it; far off, it was unsure) (log);
+- the 90th percentile of the residual moves in the mirror image of the
+  same frame (log): a model trained on mirrored faces should agree with
+  itself, and where it does not the fit is unreliable.
+
+Model files store the coefficients of the features they were trained with;
+:data:`FEATURES` only grows at its end, so older files keep working.
 
 Points are ``(x, y)`` pixels, origin top-left.
 """
@@ -26,7 +34,10 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-FEATURES = ("log_move_median", "log_move_p90", "log_shape_distance", "log_ipd_px", "sharpness", "unconfirmed")
+from .descriptors import BINS, describe
+
+FEATURES = ("log_move_median", "log_move_p90", "log_shape_distance", "log_ipd_px", "sharpness", "unconfirmed",
+            "log_off_model_p90", "log_mirror_move_p90")
 
 
 @dataclass
@@ -66,18 +77,50 @@ def diagnose(model, pyramid, state: dict, points: np.ndarray, confirmed: bool) -
     else:
         canon, channels = canonical_image(pyramid, pose, scale, size, centre), None
         pts_c = to_canonical(align.apply(align.invert(pose), points), scale, centre)
-    sugg, _ = suggest(model, 0, canon, pts_c, channels=channels)
+    keep: dict = {}
+    sugg, _ = suggest(model, 0, canon, pts_c, channels=channels, keep=keep)
     per_point = np.hypot(*(sugg - pts_c).T) / model.settings.ipd
+    # (a profile model, or a layout without mirror pairs, has no mirror check: its own moves stand in)
+    mirror_moves = (_mirror_moves(model, keep["channels"], pts_c) if model.layout.mirror_pairs and "channels" in keep
+                    else per_point)
     i, j = model.layout.pupils
     ipd_px = float(np.hypot(*(points[j] - points[i])))
+    b_off, pose_off = model.shape.fit(points)
+    off_model = np.hypot(*(align.apply(pose_off, model.shape.shape(b_off)) - points).T) / max(ipd_px, 1.0)
     var = np.maximum(model.shape.variances, 1e-12)
     distance = float(np.mean(b ** 2 / var)) if len(b) else 0.0
     g = np.asarray(canon, np.float32)
     gx, gy = cv2.Sobel(g, cv2.CV_32F, 1, 0), cv2.Sobel(g, cv2.CV_32F, 0, 1)
     sharp = float(np.mean(np.hypot(gx, gy)) / (g.std() + 1e-6))
     feats = np.array([math.log(np.median(per_point) + 1e-4), math.log(np.percentile(per_point, 90) + 1e-4),
-                      math.log(distance + 1e-3), math.log(max(ipd_px, 1.0)), sharp, 0.0 if confirmed else 1.0])
+                      math.log(distance + 1e-3), math.log(max(ipd_px, 1.0)), sharp, 0.0 if confirmed else 1.0,
+                      math.log(np.percentile(off_model, 90) + 1e-4),
+                      math.log(np.percentile(mirror_moves, 90) + 1e-4)])
     return per_point, feats
+
+
+# Signed orientation bins of a left-right mirror image: angle theta becomes pi - theta.
+_MIRROR_BINS = [(BINS // 2 - b) % BINS for b in range(BINS)]
+
+
+def _mirror_moves(model, channels: np.ndarray, points_c: np.ndarray) -> np.ndarray:
+    """Lengths ``(n,)`` (inter-pupil distances) of the finest level's moves in the mirror image of the frame.
+
+    ``channels``: the frame's level-0 :func:`~asm.descriptors.orientation_channels`;
+    ``points_c``: ``(n, 2)`` x, y canonical pixels. Point ``i`` of the mirror
+    image is point ``perm[i]`` here, and its descriptor is this frame's,
+    read with the cells' columns reversed and the bins mirrored; it lies one
+    pixel to the right where the cell's box is even (its anchor is right of
+    centre). No mirrored frame is made: copying the channels took 2 ms.
+    """
+    prof = model.profiles[0]
+    cells = prof.cells
+    lag = 1 - int(round(prof.cell)) % 2
+    d = describe(channels, points_c + [lag, 0], prof.cell, cells)
+    perm = model.layout.mirror_permutation()
+    mirrored = d[:, :-1].reshape(len(d), cells, cells, BINS)[:, :, ::-1, _MIRROR_BINS].reshape(len(d), -1)
+    move = np.einsum("nd,ndk->nk", np.hstack([mirrored, d[:, -1:]]), prof.weights[perm])
+    return np.minimum(np.hypot(*move.T), model.settings.search) / model.settings.ipd  # capped as a search caps it
 
 
 @dataclass
@@ -90,7 +133,8 @@ class QualityModel:
     intercept: float
 
     def expected_nme(self, features: np.ndarray) -> float:
-        z = (np.asarray(features, float) - self.mean) / self.scale
+        """From a fit's :data:`FEATURES` (those beyond the ones this model was learned with are unused)."""
+        z = (np.asarray(features, float)[:len(self.coef)] - self.mean) / self.scale
         return float(math.exp(self.intercept + z @ self.coef))
 
     def to_arrays(self) -> dict:
@@ -103,7 +147,7 @@ class QualityModel:
             return None
         q = cls(np.asarray(a["quality_mean"], float), np.asarray(a["quality_scale"], float),
                 np.asarray(a["quality_coef"], float), float(a["quality_intercept"]))
-        if not (q.mean.shape == q.scale.shape == q.coef.shape == (len(FEATURES),)):
+        if not (q.mean.shape == q.scale.shape == q.coef.shape) or not 1 <= len(q.coef) <= len(FEATURES):
             raise ValueError("quality model sizes do not match")
         return q
 

@@ -275,7 +275,7 @@ def test_the_fit_quality_score_finds_the_fits_to_check_on_the_london_split(split
             scores.append(fits[0].expected_nme if fits else np.inf)
             errors.append(nme(fits[0].points, pts, split_model.layout.pupils) if fits else np.inf)
     scores, errors = np.array(scores), np.array(errors)
-    assert spearmanr(scores, errors).statistic >= 0.7  # reached 0.83 (0.80 with half-models trained apart)
+    assert spearmanr(scores, errors).statistic >= 0.7  # reached 0.82 (0.83 without the mirror and off-model features)
     flagged = scores >= np.quantile(scores, 0.9)
     # Every clearly bad fit (NME > 2x the median) is among the worst-scored 10 %, and the issue's
     # 80 % of those above 1.5x (reached 5 of 5; 3 of 4 before the refining cascade).
@@ -402,17 +402,46 @@ def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_pat
         assert nme(got.points, truth, tuple(layout["pupils"])) < 0.08
 
 
+@pytest.mark.parametrize("cell", [8.0, 5.0])
+def test_the_mirror_check_equals_the_regressors_moves_on_the_mirrored_frame(cell):
+    # The shortcut (the frame's channels flipped, bins mirrored, shifted for an even box) must give the moves
+    # the regressor makes on the mirror image itself, point for point (pairs swapped).
+    from types import SimpleNamespace
+
+    from asm.descriptors import RegressionModel, capped, orientation_channels
+    from asm.quality import _mirror_moves
+
+    rng = np.random.default_rng(3)
+    canon = cv2.GaussianBlur(rng.uniform(0, 1, (90, 70)).astype(np.float32), (0, 0), 2.0)
+    n = 5
+    reg = RegressionModel(rng.normal(0, 2.0, (n, 4 * 4 * 8 + 1, 2)).astype(np.float32), cell)
+    perm = np.array([1, 0, 2, 4, 3])
+    model = SimpleNamespace(profiles=[reg], settings=SimpleNamespace(search=50, ipd=20.0),
+                            layout=SimpleNamespace(mirror_permutation=lambda: perm))
+    pts = rng.uniform(20, 50, (n, 2))
+    got = _mirror_moves(model, orientation_channels(canon, cell), pts)
+    mirrored = np.empty_like(pts)
+    mirrored[perm] = np.c_[canon.shape[1] - 1 - pts[:, 0], pts[:, 1]]
+    move, _ = capped(reg.displacements(np.ascontiguousarray(canon[:, ::-1]), mirrored), 50)
+    want = np.hypot(*move.T)[perm] / 20.0
+    assert np.abs(got - want).max() < 1e-4 * want.mean()
+    assert np.abs(got - np.hypot(*capped(reg.displacements(canon, pts), 50)[0].T) / 20.0).max() > 0.1 * want.mean()
+
+
 def test_the_quality_regression_recovers_a_known_relation_and_hard_cases_move_points_consistently():
     from asm.quality import FEATURES, HARD_CASES, QualityModel, hard_case
 
     rng = np.random.default_rng(0)
     X = rng.normal(size=(400, len(FEATURES)))
-    true = np.array([0.5, -0.2, 0.0, 0.3, 0.0, 0.1])
+    true = np.linspace(-0.3, 0.5, len(FEATURES))
     nmes = np.exp(-3.0 + X @ true)
     q = QualityModel.fit(X, nmes, ridge=1e-6)
     assert abs(q.expected_nme(X[0]) - nmes[0]) < 1e-6 * nmes[0] * 1e3
     again = QualityModel.from_arrays(q.to_arrays())
     assert again.expected_nme(X[1]) == pytest.approx(q.expected_nme(X[1]))
+    # a model file learned with the first six features (an earlier release) scores today's fits with those six
+    old = QualityModel.from_arrays(QualityModel.fit(X[:, :6], np.exp(-3.0 + X[:, :6] @ true[:6]), 1e-6).to_arrays())
+    assert old.expected_nme(X[2]) == pytest.approx(np.exp(-3.0 + X[2, :6] @ true[:6]), rel=1e-3)
     # each hard case keeps its points on the same image content (a dot stays under its point)
     img = np.zeros((200, 240, 3), np.float32)
     pts = np.array([[80.0, 90.0], [150.0, 120.0], [120.0, 60.0]])
