@@ -107,8 +107,8 @@ def _mirror_moves(model, channels: np.ndarray, points_c: np.ndarray) -> np.ndarr
     """Lengths ``(n,)`` (inter-pupil distances) of the finest level's moves in the mirror image of the frame.
 
     ``channels``: the frame's level-0 :func:`~asm.descriptors.orientation_channels`;
-    ``points_c``: ``(n, 2)`` x, y canonical pixels. Point ``i`` of the mirror
-    image is point ``perm[i]`` here, and its descriptor is this frame's,
+    ``points_c``: ``(n, 2)`` x, y canonical pixels. Point ``i`` here is point
+    ``perm[i]`` of the mirror image, and its descriptor there is this frame's,
     read with the cells' columns reversed and the bins mirrored; it lies one
     pixel to the right where the cell's box is even (its anchor is right of
     centre). No mirrored frame is made: copying the channels took 2 ms.
