@@ -207,6 +207,18 @@ class ModelAgeProxy(_CrossValidated):
         pred = float(ridge.predict(self._scores(pcas, {p: np.atleast_2d(feats[p]) for p in self.parts}))[0])
         return float(np.exp(pred)) if self.log else pred
 
+    def feature_weights(self, fold: int) -> dict:
+        """Fold ``fold``'s predictor as weights on the features themselves, part -> ``(d,)``: the predicted
+        log age (age with ``log=False``) changes by ``weights[p] @ change[p]`` summed over the parts, so a
+        change can be read part by part, or block by block within a part (the model is linear)."""
+        pcas, ridge = self.models[fold]
+        out, start = {}, 0
+        for p in self.parts:
+            k = pcas[p].n_components
+            out[p] = pcas[p].components.T @ ridge.coef_[start:start + k] / np.sqrt(pcas[p].total_variance)
+            start += k
+        return out
+
     def held_out(self) -> np.ndarray:
         """Cross-validated predictions of every training face (each fold's faces in one batch)."""
         out = np.empty(len(self.y))

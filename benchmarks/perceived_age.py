@@ -1,6 +1,6 @@
 """Perceived age and identity of transforms, for every texture option (the figures behind the defaults).
 
-    python benchmarks/perceived_age.py [--setting NAME ...] [--subjects N] [--null]
+    python benchmarks/perceived_age.py [--setting NAME ...] [--subjects N] [--null] [--blocks]
 
 Textured prototypes of the London faces aged <= 22 and >= 35 (full
 resolution); every young face is aged young -> old and every older face
@@ -20,6 +20,11 @@ moved every feature by exactly the groups' difference would score 1), mean
 +- one standard error. Identity: the distance (1 - correlation of
 standardised shape and shape-free appearance) between output and subject,
 and how often the output's nearest real face is its subject.
+
+``--blocks``: also, by the model, what each part (shape, colour, texture)
+and each texture subband (level, orientation of the model's 4-level pyramid
+in its 448 px frame) delivers, as a fraction of the same part's or band's
+share of the groups' difference.
 """
 
 from __future__ import annotations
@@ -101,6 +106,8 @@ def main() -> None:
                     help="one setting's name (repeat for several; default: all of them)")
     ap.add_argument("--null", action="store_true",
                     help="instead: the age offset of a null transform (between two halves of the young group)")
+    ap.add_argument("--blocks", action="store_true",
+                    help="also what each part and texture subband delivers, by the model")
     args = ap.parse_args()
     a = ages()
     ids = sorted(a)
@@ -148,6 +155,7 @@ def main() -> None:
         cells = {}
         t1 = time.perf_counter()
         dists, hits = [], 0
+        parts = Parts(reads[0]) if args.blocks else None
         for direction, group, p1, p2, sign in (("ageing", young, src, dst, 1), ("rejuvenation", old, dst, src, -1)):
             subjects = group[: args.subjects or None]
             ratios = {r.name: [] for r in reads}
@@ -155,16 +163,55 @@ def main() -> None:
                 out = transform(faces[k].loaded(), p1, p2, texture=texture, texture_options=topt)
                 for r in reads:
                     ratios[r.name].append(r.ratio(k, r.describe(out), sign))
+                if parts:
+                    parts.add(direction, k, reads[0].describe(out), sign)
                 f_out = identity_features(frame, out)
                 dists.append(ident.distance(f_out, idents[k]))
                 hits += ident.nearest(f_out) == k
             for name, c in ratios.items():
                 cells[name, direction] = f"{np.mean(c):.2f} ± {np.std(c, ddof=1) / np.sqrt(len(c)):.2f}"
+        if parts:
+            parts.print(label)
         rows.append((label, *(cells[r.name, d] for r in reads for d in ("ageing", "rejuvenation")),
                      f"{np.mean(dists):.2f}", f"{hits / len(dists):.0%}", f"{time.perf_counter() - t1:.0f}"))
         print(f"  {label}: done", file=sys.stderr)
     table(rows, ("settings", *(f"{d} ({r.name})" for r in reads for d in ("ageing", "rejuvenation")),
                  "identity distance", "nearest = subject", "s"))
+
+
+class Parts:
+    """By the model's reader: per direction, what each part and texture subband of the outputs delivers.
+
+    For subject ``k``, block ``b``'s delivered change is ``w_b @ (output - subject)`` and its intended
+    change ``w_b @ (old members' mean - young members' mean)`` (signed by the direction), with ``w`` the
+    fold's :meth:`ModelAgeProxy.feature_weights`; the figure is the ratio of their means over subjects.
+    """
+
+    def __init__(self, reader: Reader):
+        from facetex.model import LEVELS
+
+        self.reader = reader
+        self.names = ["shape", "colour", "texture"] + [f"texture L{i // 2} {'xy'[i % 2]}" for i in range(2 * LEVELS)]
+        self.sums: dict = {}
+
+    def _blocks(self, w: dict, change: dict) -> np.ndarray:
+        t = (w["texture"] * change["texture"]).reshape(len(self.names) - 3, -1).sum(axis=1)
+        return np.r_[w["shape"] @ change["shape"], w["colour"] @ change["colour"], t.sum(), t]
+
+    def add(self, direction: str, k: int, out_feats: dict, sign: int) -> None:
+        r = self.reader
+        w = r.proxy.feature_weights(r.proxy.fold_of[k])
+        got = self._blocks(w, {p: out_feats[p] - r.feats[k][p] for p in w})
+        want = self._blocks(w, {p: sign * (r.mean_old[p] - r.mean_young[p]) for p in w})
+        g, t = self.sums.get(direction, (0.0, 0.0))
+        self.sums[direction] = (g + got, t + want)
+
+    def print(self, label: str) -> None:
+        rows = [(name, *(f"{self.sums[d][0][i] / self.sums[d][1][i]:.2f}" for d in self.sums),
+                 f"{self.sums['ageing'][1][i] / self.sums['ageing'][1][:3].sum():.2f}")
+                for i, name in enumerate(self.names)]
+        print(f"{label}: what each part delivers, by the model")
+        table(rows, ("part", *self.sums, "share of the difference"))
 
 
 def null_offset(faces, ids, a, young, reads) -> None:
