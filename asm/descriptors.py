@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 import cv2
 import numpy as np
-from scipy.linalg import cho_factor, cho_solve
+from scipy.linalg import lapack
 
 BINS = 8
 CELLS = 4
@@ -153,20 +153,29 @@ class RidgeSums:
             self.xty[i:i + self.CHUNK] += Xt @ Y[i:i + self.CHUNK]
 
     def solve(self, cell: float, ridge: float = 1.0) -> RegressionModel:
-        """The per-point ridge solution (the bias, the descriptor's last entry, is not shrunk)."""
+        """The per-point ridge solution (the bias, the descriptor's last entry, is not shrunk).
+
+        Solved in float32, as the sums are held: the Cholesky factor's
+        rounding (relative ~1e-5 in the weights) is below that of the float32
+        sums themselves, and it takes half the time of float64.
+        """
         self._flush()
         d = self.xtx.shape[-1]
-        shrink = np.full(d, float(ridge))
+        shrink = np.full(d, float(ridge), np.float32)
         shrink[-1] = 0.0  # not the bias, the descriptor's last entry
-        shrink = np.diag(shrink)
+        diag = np.diag_indices(d)
         w = np.empty(self.xty.shape, np.float32)
-        for i, (xtx, xty) in enumerate(zip(self.xtx, self.xty)):  # point by point: float64 for one at a time
-            a = xtx.astype(np.float64) + shrink
-            b = xty.astype(np.float64)
-            try:  # positive definite: Cholesky is twice as fast as LU
-                w[i] = cho_solve(cho_factor(a, check_finite=False), b, check_finite=False)
-            except np.linalg.LinAlgError:  # not numerically so (a degenerate training set)
-                w[i] = np.linalg.solve(a, b)
+        for i, (xtx, xty) in enumerate(zip(self.xtx, self.xty)):  # point by point
+            a = xtx.copy()
+            a[diag] += shrink
+            # a is symmetric, so its transpose is the Fortran-ordered array LAPACK factors in place
+            factor, info = lapack.spotrf(a.T, lower=True, clean=False, overwrite_a=True)
+            if info == 0:  # positive definite: Cholesky is twice as fast as LU
+                w[i] = lapack.spotrs(factor, xty, lower=True)[0]
+            else:  # not numerically so (a degenerate training set)
+                a = xtx.astype(np.float64)
+                a[diag] += shrink
+                w[i] = np.linalg.lstsq(a, xty.astype(np.float64), rcond=None)[0]
         return RegressionModel(w, float(cell))
 
 

@@ -91,6 +91,14 @@ def test_ridge_sums_pooled_in_batches_recover_planted_weights():
     fit = sums.solve(cell=4.0, ridge=1e-6)
     assert fit.cell == 4.0
     assert np.abs(fit.weights - W).max() < 1e-3
+    # A degenerate set (a descriptor entry that is always 0, no ridge) still gets the weights that fit it.
+    X = rng.normal(size=(40, n, d)).astype(np.float32)
+    X[..., 0] = 0.0
+    X[..., -1] = 1.0
+    flat = RidgeSums()
+    flat.add(X, np.einsum("Nnd,ndk->Nnk", X, W))
+    got = flat.solve(cell=4.0, ridge=0.0).weights
+    assert np.abs(got[:, 1:] - W[:, 1:]).max() < 1e-3 and np.abs(got[:, 0]).max() < 1e-3
 
 
 def test_orientation_votes_of_a_ramp_fall_in_one_bin_and_keep_the_magnitude():
