@@ -161,10 +161,11 @@ def main() -> None:
             ratios = {r.name: [] for r in reads}
             for k in subjects:
                 out = transform(faces[k].loaded(), p1, p2, texture=texture, texture_options=topt)
-                for r in reads:
-                    ratios[r.name].append(r.ratio(k, r.describe(out), sign))
+                feats = [r.describe(out) for r in reads]
+                for r, f in zip(reads, feats):
+                    ratios[r.name].append(r.ratio(k, f, sign))
                 if parts:
-                    parts.add(direction, k, reads[0].describe(out), sign)
+                    parts.add(direction, k, feats[0], sign)
                 f_out = identity_features(frame, out)
                 dists.append(ident.distance(f_out, idents[k]))
                 hits += ident.nearest(f_out) == k
