@@ -43,7 +43,7 @@ from common import DATA, ages, table  # noqa: E402
 from instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_features,  # noqa: E402
                          identity_features, mean_features)
 
-from facetex.face import read_face  # noqa: E402
+from facetex.face import Face, read_face  # noqa: E402
 from facetex.model import ModelFrame  # noqa: E402
 from facetex.options import TextureOptions  # noqa: E402
 from facetex.parallel import imap  # noqa: E402
@@ -141,6 +141,8 @@ def main() -> None:
             pred, members = r.every(r.describe(p)), r.every(r.mean_young if name == "young" else r.mean_old)
             parts.append(f"{r.name} {pred:.1f} y against its members' {members:.1f} y (deficit {members - pred:+.1f} y)")
         print(f"prototype {name:5s} {'textured' if textured else 'plain   '}: " + "; ".join(parts))
+    if args.blocks:  # what a relative target can hand on, band by band
+        Parts(reads[0]).print_prototypes(protos["young", True], protos["old", True])
 
     if args.null:
         null_offset(faces, ids, a, young, reads)
@@ -206,6 +208,19 @@ class Parts:
         want = self._blocks(w, {p: sign * (r.mean_old[p] - r.mean_young[p]) for p in w})
         g, t = self.sums.get(direction, (0.0, 0.0))
         self.sums[direction] = (g + got, t + want)
+
+    def print_prototypes(self, young: Face, old: Face) -> None:
+        """The textured prototypes' difference, part by part and band by band, as a fraction of the members'
+        (every fold's model, summed): a relative transform's targets come from it."""
+        r = self.reader
+        py, po = r.describe(young), r.describe(old)
+        got = want = 0.0
+        for fold in r.folds:
+            w = r.proxy.feature_weights(fold)
+            got = got + self._blocks(w, {p: po[p] - py[p] for p in w})
+            want = want + self._blocks(w, {p: r.mean_old[p] - r.mean_young[p] for p in w})
+        print("the textured prototypes' difference as a fraction of their members', by the model")
+        table([(name, f"{g / t:.2f}") for name, g, t in zip(self.names, got, want)], ("part", "prototypes / members"))
 
     def print(self, label: str) -> None:
         rows = [(name, *(f"{self.sums[d][0][i] / self.sums[d][1][i]:.2f}" for d in self.sums),
