@@ -71,13 +71,8 @@ def quality_table(model, faces, every_hard: bool = False, seed: int = 0) -> tupl
             errors.append(nme(fits[0].points, pts, model.layout.pupils))
         kinds.append(kind)
     scores, errors, kinds = np.array(scores), np.array(errors), np.array(kinds)
-    from scipy.stats import spearmanr
 
-    rho = float(spearmanr(scores, errors).statistic)
-    bad = errors > 1.5 * np.median(errors)
-    flagged = scores >= np.quantile(scores, 0.9)
-    caught = float((bad & flagged).sum() / max(bad.sum(), 1))
-    figs = {"spearman": rho, "caught": caught, "bad": int(bad.sum()), "flagged": int(flagged.sum())}
+    figs = acceptance(scores, errors)
     if every_hard:
         figs["batches"] = batch_figures(scores, errors, len(faces))
     for kind in ("as is", "mirrored") + HARD_CASES:
@@ -94,8 +89,6 @@ def batch_figures(scores: np.ndarray, errors: np.ndarray, n_faces: int) -> tuple
     """Mean ``(Spearman, caught)`` over the 20 batches the stress fits make (fits in :func:`cases` order, every
     face as is, mirrored, then each hard version): one face in five (5 choices) also hard (4 rotations of the
     hard versions over those faces)."""
-    from scipy.stats import spearmanr
-
     from asm.quality import HARD_CASES
 
     per = 2 + len(HARD_CASES)
@@ -107,10 +100,21 @@ def batch_figures(scores: np.ndarray, errors: np.ndarray, n_faces: int) -> tuple
                 idx += [per * k, per * k + 1]
                 if k % 5 == first:
                     idx.append(per * k + 2 + (k // 5 + shift) % len(HARD_CASES))
-            s, e = scores[idx], errors[idx]
-            bad = e > 1.5 * np.median(e)
-            out.append((spearmanr(s, e).statistic, (bad & (s >= np.quantile(s, 0.9))).sum() / max(bad.sum(), 1)))
+            figs = acceptance(scores[idx], errors[idx])
+            out.append((figs["spearman"], figs["caught"]))
     return tuple(float(v) for v in np.mean(out, axis=0))
+
+
+def acceptance(scores: np.ndarray, errors: np.ndarray) -> dict:
+    """The issue's two figures for some fits: Spearman(score, NME), and the share of the fits with NME above
+    1.5x the median that are among the worst-scored 10 % (``caught``), with the counts behind it."""
+    from scipy.stats import spearmanr
+
+    bad = errors > 1.5 * np.median(errors)
+    flagged = scores >= np.quantile(scores, 0.9)
+    return {"spearman": float(spearmanr(scores, errors).statistic),
+            "caught": float((bad & flagged).sum() / max(bad.sum(), 1)), "bad": int(bad.sum()),
+            "flagged": int(flagged.sum())}
 
 
 def main() -> None:

@@ -196,29 +196,36 @@ class Parts:
         self.reader = reader
         self.names = ["shape", "colour", "texture"] + [f"texture L{i // 2} {'xy'[i % 2]}" for i in range(2 * LEVELS)]
         self.sums: dict = {}
+        self._folds: dict = {}
 
     def _blocks(self, w: dict, change: dict) -> np.ndarray:
         t = (w["texture"] * change["texture"]).reshape(len(self.names) - 3, -1).sum(axis=1)
         return np.r_[w["shape"] @ change["shape"], w["colour"] @ change["colour"], t.sum(), t]
 
+    def _fold(self, fold: int) -> tuple[dict, np.ndarray]:
+        """Fold ``fold``'s feature weights and the blocks of the groups' difference (old - young), once each."""
+        if fold not in self._folds:
+            r = self.reader
+            w = r.proxy.feature_weights(fold)
+            self._folds[fold] = w, self._blocks(w, {p: r.mean_old[p] - r.mean_young[p] for p in w})
+        return self._folds[fold]
+
     def add(self, direction: str, k: int, out_feats: dict, sign: int) -> None:
         r = self.reader
-        w = r.proxy.feature_weights(r.proxy.fold_of[k])
+        w, diff = self._fold(r.proxy.fold_of[k])
         got = self._blocks(w, {p: out_feats[p] - r.feats[k][p] for p in w})
-        want = self._blocks(w, {p: sign * (r.mean_old[p] - r.mean_young[p]) for p in w})
         g, t = self.sums.get(direction, (0.0, 0.0))
-        self.sums[direction] = (g + got, t + want)
+        self.sums[direction] = (g + got, t + sign * diff)
 
     def print_prototypes(self, young: Face, old: Face) -> None:
         """The textured prototypes' difference, part by part and band by band, as a fraction of the members'
         (every fold's model, summed): a relative transform's targets come from it."""
-        r = self.reader
-        py, po = r.describe(young), r.describe(old)
+        py, po = self.reader.describe(young), self.reader.describe(old)
         got = want = 0.0
-        for fold in r.folds:
-            w = r.proxy.feature_weights(fold)
+        for fold in self.reader.folds:
+            w, diff = self._fold(fold)
             got = got + self._blocks(w, {p: po[p] - py[p] for p in w})
-            want = want + self._blocks(w, {p: r.mean_old[p] - r.mean_young[p] for p in w})
+            want = want + diff
         print("the textured prototypes' difference as a fraction of their members', by the model")
         table([(name, f"{g / t:.2f}") for name, g, t in zip(self.names, got, want)], ("part", "prototypes / members"))
 

@@ -412,8 +412,9 @@ def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_pat
 
 @pytest.mark.parametrize("cell", [8.0, 5.0])
 def test_the_mirror_check_equals_the_regressors_moves_on_the_mirrored_frame(cell):
-    # The shortcut (the frame's channels flipped, bins mirrored, shifted for an even box) must give the moves
-    # the regressor makes on the mirror image itself, point for point (pairs swapped).
+    # The shortcut (the frame's own descriptors with the cells' columns reversed, the bins mirrored, read a pixel
+    # over for an even box) must give the moves the regressor makes on the mirror image itself, point for point
+    # (pairs swapped).
     from types import SimpleNamespace
 
     from asm.descriptors import RegressionModel, capped, orientation_channels
