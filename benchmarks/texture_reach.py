@@ -1,0 +1,198 @@
+"""How much of a relative texture target each way of realising it delivers, in the age model's own frame.
+
+    python benchmarks/texture_reach.py [--subjects N] [--iterations K]
+
+The texture step of a transform sets log-magnitude targets and then has to
+find an image whose smoothed magnitudes meet them. This benchmark separates
+the two. Every London face aged <= 22 is aged young -> old and every face
+aged >= 35 rejuvenated, but entirely inside the statistical model's
+shape-free frame (448 px, its 4-level pyramid): the subject's image there,
+plus the two textured prototypes' difference (the colour step), then a
+texture step towards ``u_subject + (u_destination - u_source)`` with all
+three magnitudes measured in that frame. There is no warp, no resampling and
+no second frame, so whatever falls short lies in the realisation itself.
+
+Each result is read as ``perceived_age.py --blocks`` reads one (the fold
+model's feature weights, :meth:`instruments.ModelAgeProxy.feature_weights`):
+the texture part's delivered change as a fraction of the groups'
+difference, overall and for the model's level 2, x (the band that
+rejuvenation loses most). Realisations:
+
+- *the target itself*: its magnitudes read directly; the most any image can
+  deliver;
+- *rescaling*: :func:`facetex.texture.match_texture` (analyse -> rescale ->
+  collapse), 3 and 10 passes;
+- *least squares*: the luminance that minimises the squared log-magnitude
+  error, every level weighted by its pixel count's inverse (4**k) and the
+  low-pass residual held (:func:`fit_log_magnitudes`, L-BFGS), started from
+  3 rescaling passes.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from common import DATA, ages, table  # noqa: E402
+from instruments import ModelAgeProxy, mean_features  # noqa: E402
+
+from facetex import wavelet  # noqa: E402
+from facetex.face import read_face  # noqa: E402
+from facetex.model import LEVELS, ModelFrame  # noqa: E402
+from facetex.parallel import imap  # noqa: E402
+from facetex.prototype import average  # noqa: E402
+from facetex.texture import EPS, RATIO_SMOOTH, luminance, match_texture, shift_target, smoothed_magnitudes  # noqa: E402
+
+#: Smoothing of |w| near zero in the fit (its gradient is undefined there).
+DELTA = 1e-4
+#: Weight of the low-pass residual's squared change: the fit may not move the face's coarse shading.
+HOLD = 100.0
+
+
+def _sep(img: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
+    return cv2.sepFilter2D(img, -1, kx, ky, borderType=wavelet.BORDER)
+
+
+def _analyse(x: np.ndarray, levels: int):
+    """The pyramid of :func:`facetex.wavelet.build`, keeping every level's low-pass input."""
+    one, g, h = np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32)
+    lows, bands = [x], []
+    for _ in range(levels):
+        bands.append((_sep(lows[-1], g, one), _sep(lows[-1], one, g)))
+        lows.append(np.ascontiguousarray(_sep(lows[-1], h, h)[::2, ::2]))
+    return lows, bands
+
+
+def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, iterations: int = 100) -> np.ndarray:
+    """The luminance nearest ``target`` in log smoothed magnitude, by L-BFGS from ``signal``.
+
+    Minimises ``sum_k 4**k sum m (log(sigma_k + EPS) - log(t_k + EPS))**2 + HOLD |r - r0|**2`` over
+    the image, where ``sigma_k`` are the smoothed magnitudes (eq. 6) of level ``k``'s two subbands,
+    ``m`` the mask at that level and ``r`` the low-pass residual (``r0``: ``signal``'s). The gradient
+    is the analysis run backwards (the filters are symmetric; borders are approximate).
+
+    Parameters
+    ----------
+    signal : ndarray, shape (h, w), float32
+        The starting luminance.
+    target : list of (sigma_x, sigma_y)
+        Smoothed magnitudes to reach, per level (:func:`facetex.texture.smoothed_magnitudes`).
+    mask : ndarray, shape (h, w)
+        Where the magnitudes count (1 = fully).
+    iterations : int
+
+    Returns
+    -------
+    ndarray, shape (h, w), float32
+    """
+    from scipy.optimize import minimize
+
+    levels = len(target)
+    one, g, h, s = (np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32),
+                    wavelet.SMOOTH.astype(np.float32))
+    goal = [tuple(np.log(t + np.float32(EPS)).astype(np.float32) for t in pair) for pair in target]
+    weights = [np.float32(4 ** k) * cv2.resize(mask.astype(np.float32), pair[0].shape[::-1],
+                                                interpolation=cv2.INTER_AREA) for k, pair in enumerate(target)]
+    shape = signal.shape
+    r0 = _analyse(signal.astype(np.float32), levels)[0][-1]
+
+    def cost(v):
+        lows, bands = _analyse(v.reshape(shape).astype(np.float32), levels)
+        r = lows[-1] - r0
+        total, back = HOLD * float((r * r).sum()), 2 * HOLD * r
+        for k in range(levels - 1, -1, -1):
+            up = np.zeros_like(lows[k])
+            up[::2, ::2] = back
+            grad = _sep(up, h, h)
+            for w, u, (kx, ky) in zip(bands[k], goal[k], ((g, one), (one, g))):
+                mag = np.sqrt(w * w + np.float32(DELTA ** 2))
+                sigma = _sep(mag, s, s)
+                err = np.log(sigma + np.float32(EPS)) - u
+                total += float((weights[k] * err * err).sum())
+                d = (2 * weights[k] * err / (sigma + np.float32(EPS))).astype(np.float32)
+                grad += _sep((_sep(d, s, s) * (w / mag)).astype(np.float32), kx, ky)
+            back = grad
+        return total, back.ravel().astype(np.float64)
+
+    res = minimize(cost, signal.ravel().astype(np.float64), jac=True, method="L-BFGS-B",
+                   options=dict(maxiter=iterations))
+    return res.x.reshape(shape).astype(np.float32)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__)
+    ap.add_argument("--subjects", type=int, default=0, help="at most this many subjects per direction (0 = all)")
+    ap.add_argument("--iterations", type=int, default=100, help="L-BFGS iterations of the least-squares fit")
+    args = ap.parse_args()
+    a = ages()
+    ids = sorted(a)
+    faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
+    young = [k for k, i in enumerate(ids) if a[i] <= 22]
+    old = [k for k, i in enumerate(ids) if a[i] >= 35]
+    frame = ModelFrame.from_faces(faces)
+    frame.features(faces[0])  # prepared once, before the threads share it
+    described = list(imap(frame.describe, faces))
+    feats = [d[2] for d in described]
+    model = ModelAgeProxy(feats, np.array([a[i] for i in ids]))
+    groups = mean_features([feats[k] for k in young]), mean_features([feats[k] for k in old])
+    protos = {name: frame.describe(average([faces[k] for k in g], texture=True))
+              for name, g in (("young", young), ("old", old))}
+    smooth = RATIO_SMOOTH * max(frame.size) / max(faces[0].size)  # the transform's 8 px, in this frame
+    mask = frame._face_alpha
+
+    def read(img_or_sigmas, k):
+        sig = img_or_sigmas if isinstance(img_or_sigmas, list) else smoothed_magnitudes(luminance(img_or_sigmas), LEVELS)
+        return frame.texture_features(sig) - feats[k]["texture"]
+
+    ways = {
+        "the target itself": lambda start, t: t,
+        "rescaling, 3 passes": lambda start, t: match_texture(start, t, mask=mask, passes=3),
+        "rescaling, 10 passes": lambda start, t: match_texture(start, t, mask=mask, passes=10),
+        "least squares": lambda start, t: _with(start, fit_log_magnitudes(
+            luminance(match_texture(start, t, mask=mask, passes=3)), t, mask, args.iterations)),
+    }
+    n = args.subjects or None
+    sums = {}
+    seconds = {w: [] for w in ways}
+    for direction, group, src, dst, sign in (("ageing", young, "young", "old", 1),
+                                             ("rejuvenation", old, "old", "young", -1)):
+        for k in group[:n]:
+            img, sig, _ = described[k]
+            weights = model.feature_weights(model.fold_of[k])["texture"]
+            wanted = sign * (weights * (groups[1]["texture"] - groups[0]["texture"])).reshape(2 * LEVELS, -1).sum(1)
+            start = (img + protos[dst][0] - protos[src][0]).astype(np.float32)  # the colour step
+            t = shift_target(sig, protos[dst][1], protos[src][1], 1.0, smooth)
+            for way, fn in ways.items():
+                t0 = time.perf_counter()
+                out = fn(start, t)
+                seconds[way].append(time.perf_counter() - t0)
+                got = (weights * read(out, k)).reshape(2 * LEVELS, -1).sum(1)
+                g, w = sums.get((way, direction), (0.0, 0.0))
+                sums[way, direction] = (g + got, w + wanted)
+    rows = []
+    for way in ways:
+        cells = []
+        for direction in ("ageing", "rejuvenation"):
+            g, w = sums[way, direction]
+            cells += [f"{g.sum() / w.sum():.2f}", f"{g[4] / w[4]:.2f}"]
+        rows.append((way, *cells, f"{np.median(seconds[way]):.2f}"))
+    print(f"texture delivered in the model's {frame.size[1]} x {frame.size[0]} frame, as a fraction of the "
+          f"groups' difference ({len(young[:n])} young aged, {len(old[:n])} old rejuvenated; L2 x: the model's level 2, x)")
+    table(rows, ("realisation", "ageing", "ageing L2 x", "rejuvenation", "rejuvenation L2 x", "s a face"))
+
+
+def _with(image: np.ndarray, signal: np.ndarray) -> np.ndarray:
+    """``image`` with its luminance replaced by ``signal`` (the change added to R, G and B alike)."""
+    return image + (signal - luminance(image))[..., None]
+
+
+if __name__ == "__main__":
+    main()
