@@ -1,6 +1,6 @@
 """How much of a relative texture target each way of realising it delivers, in the age model's own frame.
 
-    python benchmarks/texture_reach.py [--subjects N] [--iterations K]
+    python benchmarks/texture_reach.py [--subjects N] [--iterations K] [--scale F]
 
 The texture step of a transform sets log-magnitude targets and then has to
 find an image whose smoothed magnitudes meet them. This benchmark separates
@@ -26,6 +26,12 @@ rejuvenation loses most). Realisations:
   error, every level weighted by its pixel count's inverse (4**k) and the
   low-pass residual held (:func:`fit_log_magnitudes`, L-BFGS), started from
   3 rescaling passes.
+
+``--scale 3`` does the same in a frame three times as large (1344 px, about
+the images' own resolution, with the transform's 5 levels and its
+half-octave stage; the fit then holds the half octaves too), and the model
+reads the result as it reads any face, at 448 px: how much of a target met
+at the transform's scales a reader at another scale sees.
 """
 
 from __future__ import annotations
@@ -45,11 +51,14 @@ from common import DATA, ages, table  # noqa: E402
 from instruments import ModelAgeProxy, mean_features  # noqa: E402
 
 from facetex import wavelet  # noqa: E402
-from facetex.face import read_face  # noqa: E402
+from facetex.face import Face, read_face  # noqa: E402
 from facetex.model import LEVELS, ModelFrame  # noqa: E402
 from facetex.parallel import imap  # noqa: E402
 from facetex.prototype import average  # noqa: E402
-from facetex.texture import EPS, RATIO_SMOOTH, luminance, match_texture, shift_target, smoothed_magnitudes  # noqa: E402
+from facetex.template import Template  # noqa: E402
+from facetex.texture import (EPS, HALF_OCTAVE, RATIO_SMOOTH, half_octave, half_octave_size, luminance,  # noqa: E402
+                             match_texture, shift_target, smoothed_magnitudes)
+from facetex.wavelet import default_levels  # noqa: E402
 
 #: Smoothing of |w| near zero in the fit (its gradient is undefined there).
 DELTA = 1e-4
@@ -61,23 +70,58 @@ def _sep(img: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
     return cv2.sepFilter2D(img, -1, kx, ky, borderType=wavelet.BORDER)
 
 
-def _analyse(x: np.ndarray, levels: int):
-    """The pyramid of :func:`facetex.wavelet.build`, keeping every level's low-pass input."""
-    one, g, h = np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32)
+def area_matrix(n: int, m: int):
+    """``(m, n)`` sparse weights of area-averaging ``n`` samples down to ``m`` (as ``cv2.INTER_AREA``)."""
+    import scipy.sparse as sparse
+
+    f = n / m
+    rows, cols, vals = [], [], []
+    for i in range(m):
+        a, b = i * f, (i + 1) * f
+        for j in range(int(a), min(n, int(np.ceil(b)))):
+            overlap = min(b, j + 1) - max(a, j)
+            if overlap > 0:
+                rows.append(i), cols.append(j), vals.append(overlap / f)
+    return sparse.csr_matrix((vals, (rows, cols)), shape=(m, n), dtype=np.float32)
+
+
+def _pyramid_error(x: np.ndarray, goal: list, weights: list, r0: np.ndarray | None):
+    """The weighted squared log-magnitude error of ``x``'s pyramid against ``goal``, and its gradient."""
+    one, g, h, s = (np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32),
+                    wavelet.SMOOTH.astype(np.float32))
     lows, bands = [x], []
-    for _ in range(levels):
+    for _ in goal:
         bands.append((_sep(lows[-1], g, one), _sep(lows[-1], one, g)))
         lows.append(np.ascontiguousarray(_sep(lows[-1], h, h)[::2, ::2]))
-    return lows, bands
+    total, back = 0.0, np.zeros_like(lows[-1])
+    if r0 is not None:
+        r = lows[-1] - r0
+        total, back = HOLD * float((r * r).sum()), 2 * HOLD * r
+    for k in range(len(goal) - 1, -1, -1):
+        up = np.zeros_like(lows[k])
+        up[::2, ::2] = back
+        grad = _sep(up, h, h)
+        for w, u, (kx, ky) in zip(bands[k], goal[k], ((g, one), (one, g))):
+            mag = np.sqrt(w * w + np.float32(DELTA ** 2))
+            sigma = _sep(mag, s, s)
+            err = np.log(sigma + np.float32(EPS)) - u
+            total += float((weights[k] * err * err).sum())
+            d = (2 * weights[k] * err / (sigma + np.float32(EPS))).astype(np.float32)
+            grad += _sep((_sep(d, s, s) * (w / mag)).astype(np.float32), kx, ky)
+        back = grad
+    return total, back
 
 
-def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, iterations: int = 100) -> np.ndarray:
+def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, iterations: int = 100,
+                       half_target: list | None = None) -> np.ndarray:
     """The luminance nearest ``target`` in log smoothed magnitude, by L-BFGS from ``signal``.
 
     Minimises ``sum_k 4**k sum m (log(sigma_k + EPS) - log(t_k + EPS))**2 + HOLD |r - r0|**2`` over
     the image, where ``sigma_k`` are the smoothed magnitudes (eq. 6) of level ``k``'s two subbands,
-    ``m`` the mask at that level and ``r`` the low-pass residual (``r0``: ``signal``'s). The gradient
-    is the analysis run backwards (the filters are symmetric; borders are approximate).
+    ``m`` the mask at that level and ``r`` the low-pass residual (``r0``: ``signal``'s). With
+    ``half_target``, the same error of the image area-resampled by 1/sqrt 2
+    (:func:`facetex.texture.half_octave`) is added, its level ``k`` weighted ``2 * 4**k``. The
+    gradient is the analysis run backwards (the filters are symmetric; borders are approximate).
 
     Parameters
     ----------
@@ -88,6 +132,8 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     mask : ndarray, shape (h, w)
         Where the magnitudes count (1 = fully).
     iterations : int
+    half_target : list of (sigma_x, sigma_y), optional
+        Targets at half octaves (level 0 of shape :func:`facetex.texture.half_octave_size`).
 
     Returns
     -------
@@ -95,42 +141,47 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     """
     from scipy.optimize import minimize
 
-    levels = len(target)
-    one, g, h, s = (np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32),
-                    wavelet.SMOOTH.astype(np.float32))
-    goal = [tuple(np.log(t + np.float32(EPS)).astype(np.float32) for t in pair) for pair in target]
-    weights = [np.float32(4 ** k) * cv2.resize(mask.astype(np.float32), pair[0].shape[::-1],
-                                                interpolation=cv2.INTER_AREA) for k, pair in enumerate(target)]
+    def terms(target, mask, scale):
+        goal = [tuple(np.log(t + np.float32(EPS)).astype(np.float32) for t in pair) for pair in target]
+        weights = [np.float32(scale * 4 ** k) * cv2.resize(mask, pair[0].shape[::-1], interpolation=cv2.INTER_AREA)
+                   for k, pair in enumerate(target)]
+        return goal, weights
+
     shape = signal.shape
-    r0 = _analyse(signal.astype(np.float32), levels)[0][-1]
+    mask = mask.astype(np.float32)
+    goal, weights = terms(target, mask, 1.0)
+    r0 = _residual(signal.astype(np.float32), len(target))
+    if half_target is not None:
+        hh, hw = half_target[0][0].shape
+        ay, ax = area_matrix(shape[0], hh), area_matrix(shape[1], hw)
+        down = lambda a: np.ascontiguousarray((ay @ (ax @ a.T).T).astype(np.float32))  # noqa: E731
+        half_goal, half_weights = terms(half_target, down(mask), 2.0)
 
     def cost(v):
-        lows, bands = _analyse(v.reshape(shape).astype(np.float32), levels)
-        r = lows[-1] - r0
-        total, back = HOLD * float((r * r).sum()), 2 * HOLD * r
-        for k in range(levels - 1, -1, -1):
-            up = np.zeros_like(lows[k])
-            up[::2, ::2] = back
-            grad = _sep(up, h, h)
-            for w, u, (kx, ky) in zip(bands[k], goal[k], ((g, one), (one, g))):
-                mag = np.sqrt(w * w + np.float32(DELTA ** 2))
-                sigma = _sep(mag, s, s)
-                err = np.log(sigma + np.float32(EPS)) - u
-                total += float((weights[k] * err * err).sum())
-                d = (2 * weights[k] * err / (sigma + np.float32(EPS))).astype(np.float32)
-                grad += _sep((_sep(d, s, s) * (w / mag)).astype(np.float32), kx, ky)
-            back = grad
-        return total, back.ravel().astype(np.float64)
+        x = v.reshape(shape).astype(np.float32)
+        total, grad = _pyramid_error(x, goal, weights, r0)
+        if half_target is not None:
+            t2, g2 = _pyramid_error(down(x), half_goal, half_weights, None)
+            total += t2
+            grad = grad + ay.T @ (ax.T @ g2.T).T
+        return total, grad.ravel().astype(np.float64)
 
     res = minimize(cost, signal.ravel().astype(np.float64), jac=True, method="L-BFGS-B",
                    options=dict(maxiter=iterations))
     return res.x.reshape(shape).astype(np.float32)
 
 
+def _residual(x: np.ndarray, levels: int) -> np.ndarray:
+    """The low-pass residual of :func:`facetex.wavelet.build`'s ``levels``-level pyramid of ``x``."""
+    return wavelet.build(x, levels).residual
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--subjects", type=int, default=0, help="at most this many subjects per direction (0 = all)")
     ap.add_argument("--iterations", type=int, default=100, help="L-BFGS iterations of the least-squares fit")
+    ap.add_argument("--scale", type=int, default=1,
+                    help="work in a frame this many times the model's (3: about the images' own 1350 px)")
     args = ap.parse_args()
     a = ages()
     ids = sorted(a)
@@ -139,42 +190,65 @@ def main() -> None:
     old = [k for k, i in enumerate(ids) if a[i] >= 35]
     frame = ModelFrame.from_faces(faces)
     frame.features(faces[0])  # prepared once, before the threads share it
-    described = list(imap(frame.describe, faces))
-    feats = [d[2] for d in described]
+    feats = list(imap(frame.features, faces))
     model = ModelAgeProxy(feats, np.array([a[i] for i in ids]))
     groups = mean_features([feats[k] for k in young]), mean_features([feats[k] for k in old])
-    protos = {name: frame.describe(average([faces[k] for k in g], texture=True))
-              for name, g in (("young", young), ("old", old))}
-    smooth = RATIO_SMOOTH * max(frame.size) / max(faces[0].size)  # the transform's 8 px, in this frame
-    mask = frame._face_alpha
+    f = args.scale
+    work = frame if f == 1 else ModelFrame(frame.shape * f, (frame.size[0] * f, frame.size[1] * f), frame.layout,
+                                           frame.lines)
+    levels = LEVELS if f == 1 else default_levels(work.size)
+    half = f > 1  # at the transform's resolution, its texture step also holds the half octaves
+    smooth = RATIO_SMOOTH * max(work.size) / max(faces[0].size)  # the transform's 8 px, in this frame
+    template = Template(work.shape)
 
-    def read(img_or_sigmas, k):
-        sig = img_or_sigmas if isinstance(img_or_sigmas, list) else smoothed_magnitudes(luminance(img_or_sigmas), LEVELS)
-        return frame.texture_features(sig) - feats[k]["texture"]
+    def magnitudes(img):
+        y = luminance(img)
+        return (smoothed_magnitudes(y, levels),
+                smoothed_magnitudes(half_octave(y), default_levels(half_octave_size(y.shape))) if half else None)
+
+    def read(out):  # the texture features the model reads, from a target's magnitudes or an image
+        if isinstance(out, list):
+            return frame.texture_features(out)
+        if f == 1:
+            return frame.texture_features(smoothed_magnitudes(luminance(out), LEVELS))
+        return frame.features(Face(template=template, image=np.clip(out, 0, 1).astype(np.float32)))["texture"]
+
+    protos = {}
+    for name, g in (("young", young), ("old", old)):
+        img = work.describe(average([faces[k] for k in g], texture=True))[0]
+        protos[name] = (img, *magnitudes(img))
+    mask = work._face_alpha
+
+    def rescale(start, t, th, passes):
+        return match_texture(start, t, mask=mask, passes=passes, half_target=th)
 
     ways = {
-        "the target itself": lambda start, t: t,
-        "rescaling, 3 passes": lambda start, t: match_texture(start, t, mask=mask, passes=3),
-        "rescaling, 10 passes": lambda start, t: match_texture(start, t, mask=mask, passes=10),
-        "least squares": lambda start, t: _with(start, fit_log_magnitudes(
-            luminance(match_texture(start, t, mask=mask, passes=3)), t, mask, args.iterations)),
+        "rescaling, 3 passes": lambda start, t, th: rescale(start, t, th, 3),
+        "rescaling, 10 passes": lambda start, t, th: rescale(start, t, th, 10),
+        "least squares": lambda start, t, th: _with(start, fit_log_magnitudes(
+            luminance(rescale(start, t, th, 3)), t, mask, args.iterations, th)),
     }
+    if f == 1:
+        ways = {"the target itself": lambda start, t, th: t, **ways}
     n = args.subjects or None
     sums = {}
     seconds = {w: [] for w in ways}
     for direction, group, src, dst, sign in (("ageing", young, "young", "old", 1),
                                              ("rejuvenation", old, "old", "young", -1)):
         for k in group[:n]:
-            img, sig, _ = described[k]
+            img = work.describe(faces[k])[0]
+            sig, sig_half = magnitudes(img)
+            before = read(img)
             weights = model.feature_weights(model.fold_of[k])["texture"]
             wanted = sign * (weights * (groups[1]["texture"] - groups[0]["texture"])).reshape(2 * LEVELS, -1).sum(1)
             start = (img + protos[dst][0] - protos[src][0]).astype(np.float32)  # the colour step
             t = shift_target(sig, protos[dst][1], protos[src][1], 1.0, smooth)
+            th = shift_target(sig_half, protos[dst][2], protos[src][2], 1.0, smooth / HALF_OCTAVE) if half else None
             for way, fn in ways.items():
                 t0 = time.perf_counter()
-                out = fn(start, t)
+                out = fn(start, t, th)
                 seconds[way].append(time.perf_counter() - t0)
-                got = (weights * read(out, k)).reshape(2 * LEVELS, -1).sum(1)
+                got = (weights * (read(out) - before)).reshape(2 * LEVELS, -1).sum(1)
                 g, w = sums.get((way, direction), (0.0, 0.0))
                 sums[way, direction] = (g + got, w + wanted)
     rows = []
@@ -184,8 +258,10 @@ def main() -> None:
             g, w = sums[way, direction]
             cells += [f"{g.sum() / w.sum():.2f}", f"{g[4] / w[4]:.2f}"]
         rows.append((way, *cells, f"{np.median(seconds[way]):.2f}"))
-    print(f"texture delivered in the model's {frame.size[1]} x {frame.size[0]} frame, as a fraction of the "
-          f"groups' difference ({len(young[:n])} young aged, {len(old[:n])} old rejuvenated; L2 x: the model's level 2, x)")
+    print(f"texture delivered, read by the model in its {frame.size[1]} x {frame.size[0]} frame, as a fraction of "
+          f"the groups' difference; the texture step done in a {work.size[1]} x {work.size[0]} frame"
+          f"{' with half octaves' if half else ''} ({len(young[:n])} young aged, {len(old[:n])} old rejuvenated; "
+          "L2 x: the model's level 2, x)")
     table(rows, ("realisation", "ageing", "ageing L2 x", "rejuvenation", "rejuvenation L2 x", "s a face"))
 
 
