@@ -183,6 +183,8 @@ def main() -> None:
     ap.add_argument("--scale", type=int, default=1,
                     help="work in a frame this many times the model's (3: about the images' own 1350 px)")
     args = ap.parse_args()
+    if args.scale < 1 or args.iterations < 1:
+        ap.error("--scale and --iterations must be at least 1")
     a = ages()
     ids = sorted(a)
     faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
