@@ -24,7 +24,9 @@ and how often the output's nearest real face is its subject.
 ``--blocks``: also, by the model, what each part (shape, colour, texture)
 and each texture subband (level, orientation of the model's 4-level pyramid
 in its 448 px frame) delivers, as a fraction of the same part's or band's
-share of the groups' difference.
+share of the groups' difference; the texture also by region (a 6 x 6 map
+of the face), and each textured prototype's texture excess over its
+members by region.
 """
 
 from __future__ import annotations
@@ -68,8 +70,9 @@ SETTINGS = {
 class Reader:
     """One age instrument: how it describes a face, its fold models, and the groups' gap as it reads them."""
 
-    def __init__(self, name: str, describe, proxy, mean, feats: list, young: list[int], old: list[int]):
-        self.name, self.describe, self.proxy, self.feats = name, describe, proxy, feats
+    def __init__(self, name: str, describe, proxy, mean, feats: list, young: list[int], old: list[int],
+                 frame: ModelFrame | None = None):
+        self.name, self.describe, self.proxy, self.feats, self.frame = name, describe, proxy, feats, frame
         self.held = proxy.held_out()
         self.folds = range(len(proxy.models))
         # The intended change, read by the same model that reads the subject and its output: the age it
@@ -94,7 +97,7 @@ def readers(faces, ids, a, young, old, frame: Frame) -> list[Reader]:
     mframe.features(faces[0])  # prepared once, before the threads share it
     mfeats = list(imap(mframe.features, faces))
     pfeats = list(imap(lambda f: age_features(frame, f), faces))
-    return [Reader("model", mframe.features, ModelAgeProxy(mfeats, y), mean_features, mfeats, young, old),
+    return [Reader("model", mframe.features, ModelAgeProxy(mfeats, y), mean_features, mfeats, young, old, mframe),
             Reader("proxy", lambda f: age_features(frame, f), AgeProxy(np.stack(pfeats), y),
                    lambda x: np.mean(x, axis=0), pfeats, young, old)]
 
@@ -188,7 +191,11 @@ class Parts:
     For subject ``k``, block ``b``'s delivered change is ``w_b @ (output - subject)`` and its intended
     change ``w_b @ (old members' mean - young members' mean)`` (signed by the direction), with ``w`` the
     fold's :meth:`ModelAgeProxy.feature_weights`; the figure is the ratio of their means over subjects.
+    The texture is also read by region: the model's texture grid gathered into ``REGIONS`` x ``REGIONS``
+    blocks over the face (every band together).
     """
+
+    REGIONS = 6
 
     def __init__(self, reader: Reader):
         from facetex.model import LEVELS
@@ -196,38 +203,66 @@ class Parts:
         self.reader = reader
         self.names = ["shape", "colour", "texture"] + [f"texture L{i // 2} {'xy'[i % 2]}" for i in range(2 * LEVELS)]
         self.sums: dict = {}
+        self.region_sums: dict = {}
         self._folds: dict = {}
+        cells = reader.frame._texture_cells  # (grid, grid) bool: the cells the texture features average
+        rows, cols = np.nonzero(cells)
+        span = lambda idx: np.minimum((idx - idx.min()) * self.REGIONS // (idx.max() - idx.min() + 1),  # noqa: E731
+                                      self.REGIONS - 1)
+        self._region = span(rows) * self.REGIONS + span(cols)  # each feature cell's block, row-major
 
     def _blocks(self, w: dict, change: dict) -> np.ndarray:
         t = (w["texture"] * change["texture"]).reshape(len(self.names) - 3, -1).sum(axis=1)
         return np.r_[w["shape"] @ change["shape"], w["colour"] @ change["colour"], t.sum(), t]
 
-    def _fold(self, fold: int) -> tuple[dict, np.ndarray]:
-        """Fold ``fold``'s feature weights and the blocks of the groups' difference (old - young), once each."""
+    def _regions(self, w: dict, change: dict) -> np.ndarray:
+        per_cell = (w["texture"] * change["texture"]).reshape(len(self.names) - 3, -1).sum(axis=0)
+        return np.bincount(self._region, per_cell, minlength=self.REGIONS ** 2)
+
+    def _fold(self, fold: int) -> tuple[dict, np.ndarray, np.ndarray]:
+        """Fold ``fold``'s feature weights and the groups' difference (old - young) by block and by region."""
         if fold not in self._folds:
             r = self.reader
             w = r.proxy.feature_weights(fold)
-            self._folds[fold] = w, self._blocks(w, {p: r.mean_old[p] - r.mean_young[p] for p in w})
+            diff = {p: r.mean_old[p] - r.mean_young[p] for p in w}
+            self._folds[fold] = w, self._blocks(w, diff), self._regions(w, diff)
         return self._folds[fold]
 
     def add(self, direction: str, k: int, out_feats: dict, sign: int) -> None:
         r = self.reader
-        w, diff = self._fold(r.proxy.fold_of[k])
-        got = self._blocks(w, {p: out_feats[p] - r.feats[k][p] for p in w})
+        w, diff, diff_regions = self._fold(r.proxy.fold_of[k])
+        change = {p: out_feats[p] - r.feats[k][p] for p in w}
         g, t = self.sums.get(direction, (0.0, 0.0))
-        self.sums[direction] = (g + got, t + sign * diff)
+        self.sums[direction] = (g + self._blocks(w, change), t + sign * diff)
+        g, t = self.region_sums.get(direction, (0.0, 0.0))
+        self.region_sums[direction] = (g + self._regions(w, change), t + sign * diff_regions)
+
+    def _print_map(self, title: str, values: np.ndarray, fmt: str) -> None:
+        print(title)
+        for row in values.reshape(self.REGIONS, self.REGIONS):
+            print("  " + " ".join(" " * 6 if not np.isfinite(v) else format(v, fmt).rjust(6) for v in row))
 
     def print_prototypes(self, young: Face, old: Face) -> None:
         """The textured prototypes' difference, part by part and band by band, as a fraction of the members'
-        (every fold's model, summed): a relative transform's targets come from it."""
+        (every fold's model, summed): a relative transform's targets come from it. Then each prototype's
+        texture excess over its members' mean features, by region (log age x 1000, every fold's model
+        averaged)."""
         py, po = self.reader.describe(young), self.reader.describe(old)
         got = want = 0.0
         for fold in self.reader.folds:
-            w, diff = self._fold(fold)
+            w, diff, _ = self._fold(fold)
             got = got + self._blocks(w, {p: po[p] - py[p] for p in w})
             want = want + diff
         print("the textured prototypes' difference as a fraction of their members', by the model")
         table([(name, f"{g / t:.2f}") for name, g, t in zip(self.names, got, want)], ("part", "prototypes / members"))
+        for name, feats, members in (("young", py, self.reader.mean_young), ("old", po, self.reader.mean_old)):
+            excess = np.mean([self._regions(self.reader.proxy.feature_weights(f),
+                                            {p: feats[p] - members[p] for p in feats}) for f in self.reader.folds],
+                             axis=0)
+            present = np.bincount(self._region, minlength=self.REGIONS ** 2) > 0
+            self._print_map(f"textured {name} prototype's texture excess over its members, log age x 1000 by region "
+                            f"(top row = forehead; total {1000 * excess.sum():+.1f})",
+                            np.where(present, 1000 * excess, np.nan), "+.1f")
 
     def print(self, label: str) -> None:
         rows = [(name, *(f"{self.sums[d][0][i] / self.sums[d][1][i]:.2f}" for d in self.sums),
@@ -235,6 +270,14 @@ class Parts:
                 for i, name in enumerate(self.names)]
         print(f"{label}: what each part delivers, by the model")
         table(rows, ("part", *self.sums, "share of the difference"))
+        for d, (g, t) in self.region_sums.items():
+            with np.errstate(invalid="ignore", divide="ignore"):
+                self._print_map(f"{label}, {d}: texture delivered by region (top row = forehead)",
+                                np.where(t != 0, g / t, np.nan), ".2f")
+        g, t = self.region_sums["ageing"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            self._print_map(f"{label}: each region's share of the texture difference, %",
+                            np.where(t != 0, 100 * t / t.sum(), np.nan), ".0f")
 
 
 def null_offset(faces, ids, a, young, reads) -> None:
