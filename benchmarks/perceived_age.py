@@ -255,11 +255,10 @@ class Parts:
             want = want + diff
         print("the textured prototypes' difference as a fraction of their members', by the model")
         table([(name, f"{g / t:.2f}") for name, g, t in zip(self.names, got, want)], ("part", "prototypes / members"))
+        present = np.bincount(self._region, minlength=self.REGIONS ** 2) > 0
         for name, feats, members in (("young", py, self.reader.mean_young), ("old", po, self.reader.mean_old)):
-            excess = np.mean([self._regions(self.reader.proxy.feature_weights(f),
-                                            {p: feats[p] - members[p] for p in feats}) for f in self.reader.folds],
-                             axis=0)
-            present = np.bincount(self._region, minlength=self.REGIONS ** 2) > 0
+            excess = np.mean([self._regions(self._fold(f)[0], {p: feats[p] - members[p] for p in feats})
+                              for f in self.reader.folds], axis=0)
             self._print_map(f"textured {name} prototype's texture excess over its members, log age x 1000 by region "
                             f"(top row = forehead; total {1000 * excess.sum():+.1f})",
                             np.where(present, 1000 * excess, np.nan), "+.1f")

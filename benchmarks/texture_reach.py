@@ -18,8 +18,8 @@ the texture part's delivered change as a fraction of the groups'
 difference, overall and for the model's level 2, x (the band that
 rejuvenation loses most). Realisations:
 
-- *the target itself*: its magnitudes read directly; the most any image can
-  deliver;
+- *the target itself* (at ``--scale 1``): its magnitudes read directly;
+  what an image that met it exactly would deliver;
 - *rescaling*: :func:`facetex.texture.match_texture` (analyse -> rescale ->
   collapse), 3 and 10 passes;
 - *least squares*: the luminance that minimises the squared log-magnitude
