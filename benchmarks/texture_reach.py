@@ -66,10 +66,6 @@ DELTA = 1e-4
 HOLD = 100.0
 
 
-def _sep(img: np.ndarray, kx: np.ndarray, ky: np.ndarray) -> np.ndarray:
-    return cv2.sepFilter2D(img, -1, kx, ky, borderType=wavelet.BORDER)
-
-
 def area_matrix(n: int, m: int):
     """``(m, n)`` sparse weights of area-averaging ``n`` samples down to ``m`` (as ``cv2.INTER_AREA``)."""
     import scipy.sparse as sparse
@@ -86,13 +82,15 @@ def area_matrix(n: int, m: int):
 
 
 def _pyramid_error(x: np.ndarray, goal: list, weights: list, r0: np.ndarray | None):
-    """The weighted squared log-magnitude error of ``x``'s pyramid against ``goal``, and its gradient."""
-    one, g, h, s = (np.ones(1, np.float32), wavelet.G.astype(np.float32), wavelet.H.astype(np.float32),
-                    wavelet.SMOOTH.astype(np.float32))
+    """The weighted squared log-magnitude error of ``x``'s pyramid against ``goal``, and its gradient.
+
+    The analysis is :func:`facetex.wavelet.build`'s, with every level's low-pass input kept for the
+    way back."""
+    sep, g, h, s = wavelet._filter, wavelet.G, wavelet.H, wavelet.SMOOTH
     lows, bands = [x], []
     for _ in goal:
-        bands.append((_sep(lows[-1], g, one), _sep(lows[-1], one, g)))
-        lows.append(np.ascontiguousarray(_sep(lows[-1], h, h)[::2, ::2]))
+        bands.append((sep(lows[-1], g, None), sep(lows[-1], None, g)))
+        lows.append(np.ascontiguousarray(sep(lows[-1], h, h)[::2, ::2]))
     total, back = 0.0, np.zeros_like(lows[-1])
     if r0 is not None:
         r = lows[-1] - r0
@@ -100,14 +98,14 @@ def _pyramid_error(x: np.ndarray, goal: list, weights: list, r0: np.ndarray | No
     for k in range(len(goal) - 1, -1, -1):
         up = np.zeros_like(lows[k])
         up[::2, ::2] = back
-        grad = _sep(up, h, h)
-        for w, u, (kx, ky) in zip(bands[k], goal[k], ((g, one), (one, g))):
+        grad = sep(up, h, h)
+        for w, u, (kx, ky) in zip(bands[k], goal[k], ((g, None), (None, g))):
             mag = np.sqrt(w * w + np.float32(DELTA ** 2))
-            sigma = _sep(mag, s, s)
+            sigma = sep(mag, s, s)
             err = np.log(sigma + np.float32(EPS)) - u
             total += float((weights[k] * err * err).sum())
             d = (2 * weights[k] * err / (sigma + np.float32(EPS))).astype(np.float32)
-            grad += _sep((_sep(d, s, s) * (w / mag)).astype(np.float32), kx, ky)
+            grad += sep((sep(d, s, s) * (w / mag)).astype(np.float32), kx, ky)
         back = grad
     return total, back
 
@@ -150,7 +148,7 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     shape = signal.shape
     mask = mask.astype(np.float32)
     goal, weights = terms(target, mask, 1.0)
-    r0 = _residual(signal.astype(np.float32), len(target))
+    r0 = wavelet.build(signal.astype(np.float32), len(target)).residual
     if half_target is not None:
         hh, hw = half_target[0][0].shape
         ay, ax = area_matrix(shape[0], hh), area_matrix(shape[1], hw)
@@ -169,11 +167,6 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     res = minimize(cost, signal.ravel().astype(np.float64), jac=True, method="L-BFGS-B",
                    options=dict(maxiter=iterations))
     return res.x.reshape(shape).astype(np.float32)
-
-
-def _residual(x: np.ndarray, levels: int) -> np.ndarray:
-    """The low-pass residual of :func:`facetex.wavelet.build`'s ``levels``-level pyramid of ``x``."""
-    return wavelet.build(x, levels).residual
 
 
 def main() -> None:
