@@ -12,6 +12,11 @@
    prototype shape by the same warp (:func:`facetex.texture.warped_magnitudes`):
    measured after warping the pixels they would lose the fine detail that
    interpolation blurs, and the prototype would read younger than its members.
+   With the face mask the texture is restored *inside* the face's hull only
+   (:func:`facetex.texture.face_mask` with ``inside=True``): on and beyond
+   the hull the members' outlines disagree (one has hair where another has
+   forehead, the jaw over the neck or the backdrop), and the mean of
+   magnitudes that mix two materials is a texture no member has.
 
 Streaming: members are read, warped and added to running sums one at a time
 (a few in parallel), so memory does not grow with the number of faces.
@@ -127,7 +132,7 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     total, member_sigma = sums.total(), sums.sigma
     total *= np.float32(1.0 / len(faces))
     if texture:
-        mask = face_mask(template, size, layout) if topt.mask == "face" else None
+        mask = face_mask(template, size, layout, inside=True) if topt.mask == "face" else None
         if box is None:
             total = match_texture(total, member_sigma.mean(), mask=mask, channels=topt.channels, passes=topt.passes)
         else:

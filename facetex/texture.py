@@ -245,13 +245,25 @@ def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray) -> np.ndarray:
 
 
 def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None = None,
-              feather: float | None = None) -> np.ndarray:
+              feather: float | None = None, inside: bool = False) -> np.ndarray:
     """A feathered mask of the face, float32 ``(h, w)`` in [0, 1].
 
     The filled convex hull of the template's points (``(x, y)`` pixels),
     leaving out the ``layout``'s ``not_face`` points (hair contour, neck),
     blurred with a Gaussian of ``feather`` pixels (default
-    :func:`feather_width`).
+    :func:`feather_width`): 0.5 on the hull, reaching two feather widths
+    beyond it. ``inside``: the hull is first moved in by two feather widths,
+    so the mask is a few per cent on the hull and falls away beyond it (what
+    a prototype restores, see :func:`facetex.prototype.average`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from facetex.template import Template
+    >>> square = Template(np.array([[20, 20], [80, 20], [80, 80], [20, 80]], float))
+    >>> outer, inner = face_mask(square, (100, 100), feather=5), face_mask(square, (100, 100), feather=5, inside=True)
+    >>> round(float(outer[50, 20]), 1), float(inner[50, 20]) < 0.05, round(float(inner[50, 50]), 2)
+    (0.5, True, 1.0)
     """
     pts = template.points
     keep = layout.face_points() if layout is not None else np.arange(len(pts))
@@ -260,6 +272,10 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
     cv2.fillConvexPoly(mask, hull, 1.0, lineType=cv2.LINE_AA, shift=4)
     if feather is None:
         feather = feather_width(pts, layout, shape)
+    if inside and feather > 0:
+        # The distance from the hull's edge, inwards: 2 sigma in, a Gaussian edge has fallen to 2 %.
+        depth = cv2.distanceTransform((mask > 0.5).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+        mask = np.clip(depth - np.float32(2 * feather - 0.5), 0.0, 1.0)
     if feather > 0:
         mask = np.clip(_smooth(mask, feather), 0.0, 1.0)
     return mask

@@ -81,6 +81,23 @@ def test_face_mask_is_feathered_and_covers_the_face():
     assert m.max() > 0.99 and m[0, 0] < 0.01 and 0.1 < m[50, 19] < 0.9  # soft at the hull's edge
 
 
+def test_a_prototype_restores_texture_inside_the_hull_and_leaves_the_blend_beyond_it():
+    rng = np.random.default_rng(3)
+    pts = grid_points(256, 256)  # the hull: x, y from 51 to 204
+    members = [_lines_image(rng, region=(8, 248), n=160) for _ in range(8)]
+    faces = [Face(Template(pts), m) for m in members]
+    plain, textured = average(faces), average(faces, texture=True)
+    hull = face_mask(Template(pts), (256, 256), feather=0) > 0.5
+    f = 0.02 * 256  # the default feather without a layout
+    near = cv2.dilate(hull.astype(np.uint8), np.ones((int(3 * f) * 2 + 1,) * 2, np.uint8)).astype(bool) & ~hull
+    deep = cv2.erode(hull.astype(np.uint8), np.ones((int(6 * f) * 2 + 1,) * 2, np.uint8)).astype(bool)
+    level0 = lambda face, where: smoothed_magnitudes(luminance(face.image))[0][0][where].mean()  # noqa: E731
+    assert level0(textured, deep) > 1.5 * level0(plain, deep)  # restored inside
+    assert level0(textured, near) < 1.05 * level0(plain, near)  # the blend's own beyond the hull
+    outward = face_mask(Template(pts), (256, 256))
+    assert outward[near].mean() > 0.1  # where the face's own mask would have restored
+
+
 # ------------------------------------------------------------------ real data
 
 def test_textured_young_prototype_matches_its_members(young_faces, prototypes):
