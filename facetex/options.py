@@ -38,7 +38,9 @@ class TextureOptions:
         the destination's texture.
     mask : {"face", None}
         Confine texture processing to the face (the layout's face hull,
-        feathered) or process the whole image (None; ``"none"`` is accepted).
+        feathered; a prototype restores inside the hull only, see
+        :func:`facetex.prototype.average`) or process the whole image (None;
+        ``"none"`` is accepted).
     channels : {"luminance", "rgb"}
         The signal that carries texture; luminance leaves chroma untouched.
     passes : int
