@@ -108,6 +108,26 @@ def test_textured_young_prototype_matches_its_members(young_faces, prototypes):
     assert (plain[:3] / members[:3] < 0.70).all(), plain[:3] / members[:3]
 
 
+def test_real_prototypes_restore_inside_the_hull_not_on_the_hair_beyond_it(prototypes):
+    from facetex.texture import feather_width
+
+    for name in ("young", "old"):
+        plain, textured = prototypes[name], prototypes[name + "_textured"]
+        layout, h_w = textured.layout, textured.image.shape[:2]
+        hull = face_mask(textured.template, h_w, layout, feather=0) > 0.5
+        f = feather_width(textured.points, layout, h_w)
+        ring = lambda r: cv2.dilate(hull.astype(np.uint8), cv2.getStructuringElement(  # noqa: E731
+            cv2.MORPH_ELLIPSE, (2 * int(r) + 1,) * 2)).astype(bool) & ~hull
+        beyond = ring(2 * f)  # where the outer feather used to restore: hair, ears, jaw over the neck
+        sig = lambda face, where: np.array([s[0][where[::2 ** k, ::2 ** k]].mean() for k, s in  # noqa: E731
+                                            enumerate(smoothed_magnitudes(luminance(face.image), 3))])
+        ratio_beyond = sig(textured, beyond) / sig(plain, beyond)
+        ratio_inside = sig(textured, inside_face(textured.template, h_w, layout) > 0) / \
+            sig(plain, inside_face(textured.template, h_w, layout) > 0)
+        assert (ratio_beyond < 1.1).all(), (name, ratio_beyond)
+        assert (ratio_inside > 2).all(), (name, ratio_inside)  # the blend loses most of it
+
+
 def _sigma_inside(image, template, levels=3):
     mask = inside_face(template, image.shape[:2], layout_for(template.n_points))
     return mean_in_mask(smoothed_magnitudes(luminance(image)), mask)[:levels]
