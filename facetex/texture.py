@@ -273,9 +273,16 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
     if feather is None:
         feather = feather_width(pts, layout, shape)
     if inside and feather > 0:
-        # The distance from the hull's edge, inwards: 2 sigma in, a Gaussian edge has fallen to 2 %.
-        depth = cv2.distanceTransform((mask > 0.5).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
-        mask = np.clip(depth - np.float32(2 * feather - 0.5), 0.0, 1.0)
+        # The distance from the hull's edge, inwards, on the hull's box only (its margin is outside
+        # the hull; where the box meets the image border, as over the whole image, that is no edge):
+        # 2 sigma in, a Gaussian edge has fallen to 2 %.
+        x, y, w, h = cv2.boundingRect(hull >> 4)
+        x0, y0 = max(x - 2, 0), max(y - 2, 0)
+        part = (mask[y0:max(y + h + 3, 0), x0:max(x + w + 3, 0)] > 0.5).astype(np.uint8)
+        mask = np.zeros_like(mask)
+        if part.size:
+            depth = cv2.distanceTransform(part, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            mask[y0:y0 + part.shape[0], x0:x0 + part.shape[1]] = np.clip(depth - np.float32(2 * feather - 0.5), 0, 1)
     if feather > 0:
         mask = np.clip(_smooth(mask, feather), 0.0, 1.0)
     return mask

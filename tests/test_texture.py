@@ -81,6 +81,17 @@ def test_face_mask_is_feathered_and_covers_the_face():
     assert m.max() > 0.99 and m[0, 0] < 0.01 and 0.1 < m[50, 19] < 0.9  # soft at the hull's edge
 
 
+def test_the_inside_mask_starts_two_feathers_in_from_the_hull_and_the_image_border_is_no_edge():
+    # A rectangle from x = 20 to beyond the right border: inside, the mask's 0.5 contour sits
+    # two feather widths in from x = 20, and nothing falls off towards the image's border.
+    t = Template(np.array([[20, -40], [300, -40], [300, 140], [20, 140]], float))
+    m = face_mask(t, (100, 120), feather=3, inside=True)
+    row = m[50]
+    crossing = np.flatnonzero(row >= 0.5)[0]
+    assert row[:18].max() < 0.01 and abs(crossing - (20 + 2 * 3)) <= 1  # two feathers in, to a pixel
+    assert row[60:].min() > 0.999 and m[:, 60].min() > 0.999  # the image border is not the hull's edge
+
+
 def test_a_prototype_restores_texture_inside_the_hull_and_leaves_the_blend_beyond_it():
     rng = np.random.default_rng(3)
     pts = grid_points(256, 256)  # the hull: x, y from 51 to 204
