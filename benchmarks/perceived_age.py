@@ -1,6 +1,7 @@
 """Perceived age and identity of transforms, for every texture option (the figures behind the defaults).
 
     python benchmarks/perceived_age.py [--setting NAME ...] [--subjects N] [--null] [--blocks]
+        [--constant RATIO_SMOOTH=4 ...]
 
 Textured prototypes of the London faces aged <= 22 and >= 35 (full
 resolution); every young face is aged young -> old and every older face
@@ -60,6 +61,7 @@ SETTINGS = {
     "textured, relative, octaves only": dict(mode="relative", scales="octaves"),
     "textured, absolute, octaves only": dict(mode="absolute", scales="octaves"),
     "textured, relative, 6 passes": dict(mode="relative", passes=6),
+    "textured, relative, rgb channels": dict(mode="relative", channels="rgb"),
     "textured, relative, finest 3 levels": dict(mode="relative", levels=3),
     "textured, relative, finest 2 levels": dict(mode="relative", levels=2),
     "textured, absolute, finest 2 levels": dict(mode="absolute", levels=2),
@@ -111,7 +113,12 @@ def main() -> None:
                     help="instead: the age offset of a null transform (between two halves of the young group)")
     ap.add_argument("--blocks", action="store_true",
                     help="also what each part and texture subband delivers, by the model")
+    ap.add_argument("--constant", action="append", default=[], metavar="NAME=VALUE",
+                    help="run with one of facetex.texture's widths changed, e.g. RATIO_SMOOTH=4 or GAIN_SMOOTH=1 "
+                         "(the figures behind those defaults)")
     args = ap.parse_args()
+    for c in args.constant:
+        set_constant(*c.split("=", 1))
     a = ages()
     ids = sorted(a)
     faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
@@ -183,6 +190,17 @@ def main() -> None:
         print(f"  {label}: done", file=sys.stderr)
     table(rows, ("settings", *(f"{d} ({r.name})" for r in reads for d in ("ageing", "rejuvenation")),
                  "identity distance", "nearest = subject", "s"))
+
+
+def set_constant(name: str, value: str) -> None:
+    """Change a texture width for this run, wherever the engine reads it."""
+    import facetex.texture
+
+    if name not in ("RATIO_SMOOTH", "GAIN_SMOOTH"):
+        sys.exit(f"--constant: {name} is not one of RATIO_SMOOTH, GAIN_SMOOTH")
+    for module in (facetex.texture, sys.modules["facetex.transform"]):  # the package's `transform` is the function
+        if hasattr(module, name):
+            setattr(module, name, float(value))
 
 
 class Parts:

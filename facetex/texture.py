@@ -334,9 +334,11 @@ GAIN_SMOOTH = 2.0
 
 
 def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None,
-         smooth: float = GAIN_SMOOTH) -> np.ndarray:
+         smooth: float | None = None) -> np.ndarray:
     """The guarded rescaling factor ``target / sigma`` (see the module notes), its log smoothed over
-    ``smooth`` pixels (:data:`GAIN_SMOOTH`), masked. Where ``sigma == target`` the gain is exactly 1."""
+    ``smooth`` pixels (default :data:`GAIN_SMOOTH`), masked. Where ``sigma == target`` the gain is exactly 1."""
+    if smooth is None:  # read at call time, so a benchmark can vary the module's width
+        smooth = GAIN_SMOOTH
     e = sigma.dtype.type(EPS)
     g = target + e
     g /= sigma + e
