@@ -62,6 +62,7 @@ SETTINGS = {
     "textured, absolute, octaves only": dict(mode="absolute", scales="octaves"),
     "textured, relative, 6 passes": dict(mode="relative", passes=6),
     "textured, relative, rgb channels": dict(mode="relative", channels="rgb"),
+    "textured, relative, --texture 1.2": dict(mode="relative", texture=1.2),
     "textured, relative, finest 3 levels": dict(mode="relative", levels=3),
     "textured, relative, finest 2 levels": dict(mode="relative", levels=2),
     "textured, absolute, finest 2 levels": dict(mode="absolute", levels=2),
