@@ -119,7 +119,7 @@ def main() -> None:
                          "(the figures behind those defaults)")
     args = ap.parse_args()
     for c in args.constant:
-        set_constant(*c.split("=", 1))
+        set_constant(*c.partition("=")[::2])
     a = ages()
     ids = sorted(a)
     faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
@@ -199,9 +199,13 @@ def set_constant(name: str, value: str) -> None:
 
     if name not in ("RATIO_SMOOTH", "GAIN_SMOOTH"):
         sys.exit(f"--constant: {name} is not one of RATIO_SMOOTH, GAIN_SMOOTH")
+    try:
+        width = float(value)
+    except ValueError:
+        sys.exit(f"--constant: {name} needs a width in pixels (NAME=VALUE), not {value!r}")
     for module in (facetex.texture, sys.modules["facetex.transform"]):  # the package's `transform` is the function
         if hasattr(module, name):
-            setattr(module, name, float(value))
+            setattr(module, name, width)
 
 
 class Parts:
