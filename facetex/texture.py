@@ -56,6 +56,7 @@ import numpy as np
 
 from . import wavelet
 from .layout import Layout, face_scale
+from .masks import distance_to_zero
 from .parallel import imap
 from .template import Template
 from .warp import remap
@@ -281,7 +282,7 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
         part = (mask[y0:max(y + h + 3, 0), x0:max(x + w + 3, 0)] > 0.5).astype(np.uint8)
         mask = np.zeros_like(mask)
         if part.size:
-            depth = cv2.distanceTransform(part, cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+            depth = distance_to_zero(part)  # the same on any thread count, so prototypes are reproducible
             mask[y0:y0 + part.shape[0], x0:x0 + part.shape[1]] = np.clip(depth - np.float32(2 * feather - 0.5), 0, 1)
     if feather > 0:
         mask = np.clip(_smooth(mask, feather), 0.0, 1.0)
