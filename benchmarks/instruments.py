@@ -134,6 +134,11 @@ class _CrossValidated:
         """Age of ``features`` by the model that did not see real face ``index`` (its held-out fold)."""
         return self.read(self.fold_of[index], features)
 
+    def scale(self, age):
+        """An age (years) in the scale the model regresses, where its reading is linear in the features:
+        years here, log years for a log-age model. Changes are compared in this scale."""
+        return np.asarray(age, float)
+
     def held_out(self) -> np.ndarray:
         """Cross-validated predictions of every training face."""
         return np.array([self.predict(i, x) for i, x in enumerate(self.features)])
@@ -200,6 +205,9 @@ class ModelAgeProxy(_CrossValidated):
     def _scores(self, pcas: dict, X: dict) -> np.ndarray:
         """``(n, k)`` the parts' PCA scores of ``X`` (part -> ``(n, d)``), each part at unit total variance."""
         return np.hstack([pcas[p].project(X[p]) / np.sqrt(pcas[p].total_variance) for p in self.parts])
+
+    def scale(self, age):
+        return np.log(age) if self.log else np.asarray(age, float)
 
     def read(self, fold: int, feats: dict) -> float:
         """Age of one face's features by fold ``fold``'s model."""

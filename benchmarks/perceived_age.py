@@ -16,9 +16,15 @@ output with the fold model that did not see the subject:
   colour and the shape-free luminance pattern, in a 448 px mean-shape frame.
 
 The figure is the predicted age change divided by the same model's reading
-of the difference between the two groups' mean features (a transform that
-moved every feature by exactly the groups' difference would score 1), mean
-+- one standard error. Identity: the distance (1 - correlation of
+of the difference between the two groups' mean features, mean +- one
+standard error. Both are taken in the scale the model regresses (log age for
+the model, years for the proxy), so that a transform that moved every
+feature by exactly the groups' difference scores exactly 1 with either (the
+script checks this on the real faces first). In years, a log-age model's
+change grows with the subject's starting age, and a subject's held-out
+reading is pulled towards the middle of the range (young subjects read
+older, old ones younger): that exact shift would read 1.09 in ageing and
+0.90 in rejuvenation. Identity: the distance (1 - correlation of
 standardised shape and shape-free appearance) between output and subject,
 and how often the output's nearest real face is its subject.
 
@@ -62,7 +68,9 @@ SETTINGS = {
     "textured, absolute, octaves only": dict(mode="absolute", scales="octaves"),
     "textured, relative, 6 passes": dict(mode="relative", passes=6),
     "textured, relative, rgb channels": dict(mode="relative", channels="rgb"),
+    "textured, relative, --texture 1.1": dict(mode="relative", texture=1.1),
     "textured, relative, --texture 1.2": dict(mode="relative", texture=1.2),
+    "textured, relative, --texture 1.3": dict(mode="relative", texture=1.3),
     "textured, relative, finest 3 levels": dict(mode="relative", levels=3),
     "textured, relative, finest 2 levels": dict(mode="relative", levels=2),
     "textured, absolute, finest 2 levels": dict(mode="absolute", levels=2),
@@ -83,7 +91,11 @@ class Reader:
         # differ by less, because a cross-validated prediction is pulled towards the mean; dividing by that
         # gap overstated every ratio by 1.7x.)
         self.mean_young, self.mean_old = mean([feats[k] for k in young]), mean([feats[k] for k in old])
-        self.gaps = np.array([proxy.read(f, self.mean_old) - proxy.read(f, self.mean_young) for f in self.folds])
+        ends = np.array([[proxy.read(f, self.mean_young), proxy.read(f, self.mean_old)] for f in self.folds])
+        self.years_gap = float(np.mean(ends[:, 1] - ends[:, 0]))
+        # In the model's own scale: a log-age model's change in *years* depends on where the subject
+        # starts, and a held-out starting point is pulled towards the middle of the range.
+        self.gaps = proxy.scale(ends[:, 1]) - proxy.scale(ends[:, 0])
 
     def every(self, x) -> float:
         """The mean reading of every fold's model."""
@@ -91,7 +103,19 @@ class Reader:
 
     def ratio(self, k: int, out_feats, sign: int) -> float:
         """Subject ``k``'s age change, as a fraction of the groups' gap (``sign`` -1: rejuvenation)."""
-        return sign * (self.proxy.predict(k, out_feats) - self.held[k]) / self.gaps[self.proxy.fold_of[k]]
+        change = self.proxy.scale(self.proxy.predict(k, out_feats)) - self.proxy.scale(self.held[k])
+        return float(sign * change / self.gaps[self.proxy.fold_of[k]])
+
+    def exact_shift(self, young: list[int], old: list[int]) -> tuple[float, float]:
+        """Mean ratios (ageing, rejuvenation) when every subject's features move by exactly the groups'
+        difference: 1 and 1, if the ratio is read in the scale where the model is linear."""
+        def moved(f, sign):
+            if isinstance(f, dict):
+                return {p: f[p] + sign * (self.mean_old[p] - self.mean_young[p]) for p in f}
+            return f + sign * (self.mean_old - self.mean_young)
+
+        return tuple(float(np.mean([self.ratio(k, moved(self.feats[k], sign), sign) for k in group]))
+                     for group, sign in ((young, 1), (old, -1)))
 
 
 def readers(faces, ids, a, young, old, frame: Frame) -> list[Reader]:
@@ -133,8 +157,9 @@ def main() -> None:
     for r in reads:
         acc, mae, mae0 = r.proxy.accuracy()
         print(f"age {r.name} on {len(ids)} real faces (5-fold CV): r = {acc:.2f}, MAE {mae:.1f} y (predicting the "
-              f"mean: {mae0:.1f} y); the gap between the groups' mean features reads {r.gaps.mean():.1f} y "
-              f"(held-out readings of the members: {r.held[old].mean() - r.held[young].mean():.1f} y)")
+              f"mean: {mae0:.1f} y); the gap between the groups' mean features reads {r.years_gap:.1f} y "
+              f"(held-out readings of the members: {r.held[old].mean() - r.held[young].mean():.1f} y); "
+              "every subject moved by exactly that difference reads %.3f / %.3f" % r.exact_shift(young, old))
     print(f"groups: {len(young)} young, {len(old)} old, true gap "
           f"{np.mean([a[ids[k]] for k in old]) - np.mean([a[ids[k]] for k in young]):.1f} y; identity distance "
           f"between different people {ident.between_people():.2f}  [{time.perf_counter() - t0:.0f} s]")
