@@ -41,6 +41,15 @@ Decisions (documented choices where the paper is silent):
   targets measured the same way, and adds the change back at full
   resolution (``match_texture(..., half_target=...)``,
   :func:`carried_magnitudes` with ``half=True``).
+- **Mean step** (transforms). A transform's colour step hands the texture
+  step magnitudes far above its targets (0.2-0.6 in log inside the face on
+  London faces, against a group difference of about 0.2). The passes' local
+  gains stall with 5-10 % of that excess left at every level, whichever way
+  the transform goes: older in both directions. One more round with a
+  single gain per subband (:func:`mean_gain`, ``match_texture(...,
+  means=True)``) puts each subband's mean log magnitude inside the mask on
+  its target's; the local pattern stays the passes'. Prototypes start near
+  their targets and do not use it.
 - **Mask.** By default the rescaling is confined to the face
   (:func:`face_mask`: the hull of the template without the layout's
   ``not_face`` points, the hair contour and neck, feathered). Hair is not delineated, so around the face the members'
@@ -356,9 +365,30 @@ def gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None,
     return g
 
 
+def mean_gain(sigma: np.ndarray, target: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+    """One gain per subband plane that puts its mean log magnitude on the target's (see :func:`match_texture`).
+
+    The mean of ``log((sigma + EPS) / (target + EPS))`` is taken where ``mask > 0.5`` (everywhere without a
+    mask), per channel for planar ``(c, h, w)`` bands; the gain ``exp(-mean)`` is clipped to
+    ``[1 / MAX_GAIN, MAX_GAIN]`` and applied as ``1 + mask (gain - 1)``, like :func:`gain`. Shape: ``sigma``'s,
+    or ``(c, 1, 1)`` / ``(1, 1)`` without a mask.
+
+    >>> s = np.full((4, 4), 0.02, np.float32)
+    >>> float(mean_gain(s, s / 2).max())  # doctest: +ELLIPSIS
+    0.50...
+    """
+    e = sigma.dtype.type(EPS)
+    err = np.log(sigma + e) - np.log(target + e)
+    inside = np.ones(sigma.shape[-2:], bool) if mask is None else mask > 0.5
+    n = max(int(inside.sum()), 1)
+    mean = (err * inside).sum(axis=(-2, -1), keepdims=True) / n
+    g = np.clip(np.exp(-mean), 1 / MAX_GAIN, MAX_GAIN).astype(sigma.dtype)
+    return g if mask is None else 1 + mask * (g - 1)
+
+
 def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None = None,
                   channels: str = "luminance", passes: int = PASSES,
-                  half_target: Sigmas | None = None) -> np.ndarray:
+                  half_target: Sigmas | None = None, means: bool = False) -> np.ndarray:
     """Rescale the subbands of ``image`` until their smoothed magnitudes reach ``target``.
 
     Parameters
@@ -380,6 +410,12 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         after the passes, the resampled result is matched to them
         (``HALF_PASSES`` rounds) and the change, resampled back, is added.
         This holds the energy between the octaves (see the module notes).
+    means : bool
+        After the passes, one more round with a single gain per subband
+        (:func:`mean_gain`): its mean log magnitude inside the mask lands on
+        the target's. The passes' local gains stall above the target when
+        they start far above it (a transform's colour step: see the module
+        notes); a uniform gain does not. Also applied at the half octaves.
 
     Returns
     -------
@@ -392,6 +428,10 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         band, t, m = job
         band *= gain(wavelet.smoothed_magnitude(band), t, m if band.ndim == 2 or m is None else m[None])
 
+    def level_mean(job) -> None:
+        band, t, m = job
+        band *= mean_gain(wavelet.smoothed_magnitude(band), t, m if band.ndim == 2 or m is None else m[None])
+
     masks = [None if mask is None or t is None else _mask_at(mask, t[0].shape) for t in target]  # same every pass
     for _ in range(passes):
         pyr = wavelet.build(signal, levels)
@@ -400,11 +440,18 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
         for _ in imap(rescale, jobs):  # the subbands are independent
             pass
         signal = wavelet.collapse(pyr)
+    if means:
+        pyr = wavelet.build(signal, levels)
+        jobs = [(band, t, m) for (gx, gy), pair, m in zip(pyr.bands, target, masks) if pair is not None
+                for band, t in zip((gx, gy), pair)]
+        for _ in imap(level_mean, jobs):
+            pass
+        signal = wavelet.collapse(pyr)
     out = _with_signal(np.asarray(image, np.float32), start, signal, channels)
     if half_target is not None:
         small = half_octave(out)
         moved = match_texture(small, half_target, mask=None if mask is None else half_octave(mask),
-                              channels=channels, passes=HALF_PASSES)
+                              channels=channels, passes=HALF_PASSES, means=means)
         moved -= small
         out += cv2.resize(moved, (out.shape[1], out.shape[0]), interpolation=cv2.INTER_CUBIC)
     return out

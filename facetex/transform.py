@@ -267,6 +267,10 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
       and 5; the two prototypes' magnitudes are smoothed over
       ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
 
+    The rescaling ends with the mean step (:func:`facetex.texture.match_texture`
+    with ``means=True``): each subband's mean log magnitude inside the face
+    lands on its target's.
+
     ``half``: the same three magnitudes at half octaves (``(subject, source,
     destination)``, :func:`facetex.texture.carried_magnitudes` with
     ``half=True``); their targets, set the same way, hold the texture between
@@ -287,5 +291,5 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
 
     m = face_mask(template, image.shape[:2], layout) if opt.mask == "face" else None
     return match_texture(image, targets(subject, source, destination, RATIO_SMOOTH), mask=m, channels=opt.channels,
-                         passes=opt.passes,
+                         passes=opt.passes, means=True,
                          half_target=None if half is None else targets(*half, RATIO_SMOOTH / HALF_OCTAVE))

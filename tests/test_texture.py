@@ -321,3 +321,33 @@ def test_the_half_octave_stage_holds_the_texture_between_the_octaves():
     assert error(held, False) <= 1.05 * error(plain, False)  # the octaves stay held
     same = match_texture(subject, octaves, half_target=halves)  # already on both targets: unchanged
     assert np.abs(same - subject).max() < 1e-4
+
+
+def test_the_mean_step_brings_each_subbands_mean_log_magnitude_to_its_target():
+    from facetex.texture import EPS, mean_gain
+
+    rng = np.random.default_rng(11)
+    subject = _lines_image(rng, 128, (8, 120), 60)
+    # Unaligned structure on top (as a transform's colour step adds), far above a lowered target.
+    start = subject + _lines_image(rng, 128, (8, 120), 60) - _lines_image(rng, 128, (8, 120), 60)
+    target = [tuple(0.8 * s for s in pair) for pair in smoothed_magnitudes(luminance(subject), 3)]
+    mask = np.zeros((128, 128), np.float32)
+    mask[24:104, 24:104] = 1
+    mask = cv2.GaussianBlur(mask, (0, 0), 4)
+
+    def mean_error(image):  # mean over subbands of |mean log(sigma / target)| where the mask is > 0.5
+        got = smoothed_magnitudes(luminance(image), 3)
+        inside = [cv2.resize(mask, pair[0].shape[::-1], interpolation=cv2.INTER_AREA) > 0.5 for pair in got]
+        return np.mean([abs(np.mean(np.log(g[m] + 1e-4) - np.log(t[m] + 1e-4)))
+                        for gp, tp, m in zip(got, target, inside) for g, t in zip(gp, tp)])
+
+    local = match_texture(start, target, mask=mask)
+    both = match_texture(start, target, mask=mask, means=True)
+    assert mean_error(both) < 0.6 * mean_error(local) and mean_error(local) > 0.03
+    sigma = rng.uniform(0.001, 0.01, (2, 16, 16)).astype(np.float32)
+    assert np.array_equal(mean_gain(sigma, sigma.copy(), np.ones((1, 16, 16), np.float32)), np.ones_like(sigma))
+    g = mean_gain(sigma, sigma / 4)  # planar channels: one gain each, exp(-mean log ratio) of its own plane
+    want = np.exp(-np.mean(np.log((sigma + EPS) / (sigma / 4 + EPS)), axis=(1, 2)))
+    assert g.shape == (2, 1, 1) and np.allclose(g.ravel(), want, rtol=1e-5) and not np.isclose(want[0], want[1])
+    same = match_texture(subject, smoothed_magnitudes(luminance(subject), 3), means=True)  # on target: unchanged
+    assert np.abs(same - subject).max() < 1e-4
