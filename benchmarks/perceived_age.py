@@ -23,8 +23,8 @@ feature by exactly the groups' difference scores exactly 1 with either (the
 script checks this on the real faces first). In years, a log-age model's
 change grows with the subject's starting age, and a subject's held-out
 reading is pulled towards the middle of the range (young subjects read
-older, old ones younger): that exact shift would read 1.09 in ageing and
-0.90 in rejuvenation. Identity: the distance (1 - correlation of
+older, old ones younger): that exact shift would read 1.08 in ageing and
+0.91 in rejuvenation. Identity: the distance (1 - correlation of
 standardised shape and shape-free appearance) between output and subject,
 and how often the output's nearest real face is its subject.
 
