@@ -175,6 +175,22 @@ class AgeProxy(_CrossValidated):
         """Age of ``features`` by fold ``fold``'s model."""
         return float(self.models[fold].predict(np.atleast_2d(features))[0])
 
+    def feature_weights(self, fold: int) -> np.ndarray:
+        """Fold ``fold``'s regression as weights on the features themselves ``(d,)``: the predicted age
+        (years) changes by ``weights @ change``."""
+        scaler, ridge = self.models[fold].steps[0][1], self.models[fold].steps[1][1]
+        return ridge.coef_ / scaler.scale_
+
+
+def age_feature_blocks(frame: Frame) -> list[tuple[str, slice]]:
+    """The named blocks of :func:`age_features`, in order: each texture subband, L*, a*, b*, the pattern."""
+    n = int(frame.grid_mask.sum())
+    names = [f"texture L{k} {o}" for k in range(LEVELS) for o in "xy"] + ["colour L*", "colour a*", "colour b*"]
+    blocks = [(name, slice(i * n, (i + 1) * n)) for i, name in enumerate(names)]
+    if PATTERN:
+        blocks.append(("luminance pattern", slice(len(names) * n, None)))
+    return blocks
+
 
 class ModelAgeProxy(_CrossValidated):
     """The statistical face model's cross-validated age predictor (:mod:`facetex.model`, as

@@ -33,7 +33,8 @@ and each texture subband (level, orientation of the model's 4-level pyramid
 in its 448 px frame) delivers, as a fraction of the same part's or band's
 share of the groups' difference; the texture also by region (a 6 x 6 map
 of the face), and each textured prototype's texture excess over its
-members by region.
+members by region; and by the proxy, what each block of its features
+(texture subbands, L*, a*, b*, luminance pattern) delivers.
 """
 
 from __future__ import annotations
@@ -49,8 +50,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from common import DATA, ages, table  # noqa: E402
-from instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_features,  # noqa: E402
-                         identity_features, mean_features)
+from instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_feature_blocks,  # noqa: E402
+                         age_features, identity_features, mean_features)
 
 from facetex.face import Face, read_face  # noqa: E402
 from facetex.model import ModelFrame  # noqa: E402
@@ -194,6 +195,7 @@ def main() -> None:
         t1 = time.perf_counter()
         dists, hits = [], 0
         parts = Parts(reads[0]) if args.blocks else None
+        proxy_parts = ProxyParts(reads[1], frame) if args.blocks else None
         for direction, group, p1, p2, sign in (("ageing", young, src, dst, 1), ("rejuvenation", old, dst, src, -1)):
             subjects = group[: args.subjects or None]
             ratios = {r.name: [] for r in reads}
@@ -204,6 +206,7 @@ def main() -> None:
                     ratios[r.name].append(r.ratio(k, f, sign))
                 if parts:
                     parts.add(direction, k, feats[0], sign)
+                    proxy_parts.add(direction, k, feats[1], sign)
                 f_out = identity_features(frame, out)
                 dists.append(ident.distance(f_out, idents[k]))
                 hits += ident.nearest(f_out) == k
@@ -211,6 +214,7 @@ def main() -> None:
                 cells[name, direction] = f"{np.mean(c):.2f} ± {np.std(c, ddof=1) / np.sqrt(len(c)):.2f}"
         if parts:
             parts.print(label)
+            proxy_parts.print(label)
         rows.append((label, *(cells[r.name, d] for r in reads for d in ("ageing", "rejuvenation")),
                      f"{np.mean(dists):.2f}", f"{hits / len(dists):.0%}", f"{time.perf_counter() - t1:.0f}"))
         print(f"  {label}: done", file=sys.stderr)
@@ -231,6 +235,31 @@ def set_constant(name: str, value: str) -> None:
     for module in (facetex.texture, sys.modules["facetex.transform"]):  # the package's `transform` is the function
         if hasattr(module, name):
             setattr(module, name, width)
+
+
+class ProxyParts:
+    """By the proxy's reader (linear in years, no shape features): per direction, what each block of its
+    features (texture subbands, Lab colour, luminance pattern) delivers, as :class:`Parts` does."""
+
+    def __init__(self, reader: Reader, frame: Frame):
+        self.reader, self.blocks = reader, age_feature_blocks(frame)
+        self.sums: dict = {}
+
+    def add(self, direction: str, k: int, out_feats: np.ndarray, sign: int) -> None:
+        r = self.reader
+        w = r.proxy.feature_weights(r.proxy.fold_of[k])
+        change, diff = out_feats - r.feats[k], r.mean_old - r.mean_young
+        got = np.array([w[b] @ change[b] for _, b in self.blocks])
+        want = np.array([sign * w[b] @ diff[b] for _, b in self.blocks])
+        g, t = self.sums.get(direction, (0.0, 0.0))
+        self.sums[direction] = (g + got, t + want)
+
+    def print(self, label: str) -> None:
+        total = self.sums["ageing"][1].sum()
+        rows = [(name, *(f"{self.sums[d][0][i] / self.sums[d][1][i]:.2f}" for d in self.sums),
+                 f"{self.sums['ageing'][1][i] / total:.2f}") for i, (name, _) in enumerate(self.blocks)]
+        print(f"{label}: what each block delivers, by the proxy")
+        table(rows, ("block", *self.sums, "share of the difference"))
 
 
 class Parts:

@@ -1,25 +1,14 @@
 """The age instruments behind ``benchmarks/perceived_age.py``: an exact shift by the groups' difference reads 1."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import numpy as np
 import pytest
 
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
+from conftest import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    sys.path.insert(0, str(BENCH))
-    try:
-        spec = importlib.util.spec_from_file_location("perceived_age", BENCH / "perceived_age.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-    finally:
-        sys.path.remove(str(BENCH))
+    return load_benchmark("perceived_age")
 
 
 def _population(n=60, seed=3):
@@ -36,10 +25,8 @@ def _population(n=60, seed=3):
 
 
 def test_exact_shift_reads_one_for_a_log_age_model(bench):
-    from instruments import ModelAgeProxy
-
     feats, ages, young, old = _population()
-    reader = bench.Reader("model", None, ModelAgeProxy(feats, ages), bench.mean_features, feats, young, old)
+    reader = bench.Reader("model", None, bench.ModelAgeProxy(feats, ages), bench.mean_features, feats, young, old)
     ageing, rejuvenation = reader.exact_shift(young, old)
     assert ageing == pytest.approx(1.0, abs=1e-9) and rejuvenation == pytest.approx(1.0, abs=1e-9)
     # The same shift measured in years, against the gap in years, is not 1: the held-out starting points are
@@ -53,9 +40,7 @@ def test_exact_shift_reads_one_for_a_log_age_model(bench):
 
 
 def test_exact_shift_reads_one_for_a_linear_model(bench):
-    from instruments import AgeProxy
-
     feats, ages, young, old = _population(seed=5)
     x = [np.concatenate([f[p] for p in sorted(f)]) for f in feats]
-    reader = bench.Reader("proxy", None, AgeProxy(np.stack(x), ages), lambda v: np.mean(v, axis=0), x, young, old)
+    reader = bench.Reader("proxy", None, bench.AgeProxy(np.stack(x), ages), lambda v: np.mean(v, axis=0), x, young, old)
     assert reader.exact_shift(young, old) == pytest.approx((1.0, 1.0), abs=1e-9)

@@ -1,29 +1,17 @@
 """The least-squares fit behind ``benchmarks/texture_reach.py``: its gradient and a target it must reach."""
 
-import importlib.util
-import sys
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pytest
 
+from conftest import load_benchmark
 from facetex import wavelet
 from facetex.texture import half_octave, smoothed_magnitudes
-
-BENCH = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 @pytest.fixture(scope="module")
 def reach():
-    sys.path.insert(0, str(BENCH))
-    try:
-        spec = importlib.util.spec_from_file_location("texture_reach", BENCH / "texture_reach.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-    finally:
-        sys.path.remove(str(BENCH))
+    return load_benchmark("texture_reach")
 
 
 def _texture(shape, seed):
