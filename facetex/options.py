@@ -26,16 +26,21 @@ def _opt(default, help: str, choices=None, type_=None, metavar=None):
     return field(default=default, metadata={"help": help, "choices": choices, "type": type_, "metavar": metavar})
 
 
+#: The transform's texture targets (see :func:`facetex.transform.transform_texture`).
+MODES = ("additive", "relative", "absolute")
+
+
 @dataclass(frozen=True)
 class TextureOptions:
     """How texture is analysed and rescaled (prototypes, transforms, continua, caricatures).
 
     Attributes
     ----------
-    mode : {"relative", "absolute"}
-        Transforms only. ``relative``: the subject keeps its own texture and
-        receives the prototypes' difference; ``absolute`` (eq. 9): it takes on
-        the destination's texture.
+    mode : {"additive", "relative", "absolute"}
+        Transforms only. ``additive`` (default): the subject's smoothed
+        magnitudes plus the prototypes' difference, as shape and colour add
+        theirs; ``relative``: times the prototypes' ratio; ``absolute``
+        (eq. 9): the subject takes on the destination's texture.
     mask : {"face", None}
         Confine texture processing to the face (the layout's face hull,
         feathered; a prototype restores inside the hull only, see
@@ -58,9 +63,9 @@ class TextureOptions:
 
     PREFIX = "texture"
 
-    mode: str = _opt("relative", "relative (default): the subject keeps its own texture and receives the "
-                     "prototypes' texture difference; absolute (eq. 9): it takes on the destination's texture",
-                     ("relative", "absolute"))
+    mode: str = _opt("additive", "additive (default): the subject keeps its own texture and receives the "
+                     "prototypes' difference of texture magnitudes, as shape and colour do; relative: their ratio; "
+                     "absolute (eq. 9): it takes on the destination's texture", MODES)
     mask: str | None = _opt("face", "confine texture processing to the face (default; misaligned hair "
                             "otherwise turns into stringy ghosts) or process the whole image",
                             ("face", "none"))
@@ -77,7 +82,7 @@ class TextureOptions:
             raise FacetexError(f"texture levels must be a whole number from 0 to 20, got {self.levels!r}")
         if self.mask == "none":
             object.__setattr__(self, "mask", None)
-        _choice("texture mode", self.mode, ("relative", "absolute"))
+        _choice("texture mode", self.mode, MODES)
         _choice("texture mask", self.mask, ("face", None))
         _choice("texture channels", self.channels, ("luminance", "rgb"))
         _choice("texture scales", self.scales, ("half-octaves", "octaves"))

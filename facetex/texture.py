@@ -6,7 +6,11 @@ level, both orientations) through the *smoothed magnitude*
 ``sigma_w = h_x * h_y * |w|`` (eq. 6, :func:`facetex.wavelet.smoothed_magnitude`):
 
 - prototype (eq. 7-8): ``v = w_bar * mean_i(sigma_i) / sigma_w_bar``;
-- transform (eq. 9): ``w'' = w' * sigma_p2 / sigma'``.
+- transform (eq. 9): ``w'' = w' * sigma_p2 / sigma'``. Beside eq. 9 as printed
+  (:func:`blend_target`), targets that keep the subject's own magnitudes and
+  add the prototypes' difference (:func:`add_target`, the default) or
+  multiply by their ratio (:func:`shift_target`); ``facetex.transform``
+  chooses between them.
 
 Decisions (documented choices where the paper is silent):
 
@@ -458,9 +462,9 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
 
 
 #: Width (Gaussian sigma, in full-resolution pixels: ``RATIO_SMOOTH / 2**k``
-#: at level ``k``) over which the relative transform estimates the
-#: prototypes' texture ratio. A pixel-by-pixel ratio of two noisy magnitude
-#: maps is biased upwards (the mean of a ratio exceeds the ratio of the
+#: at level ``k``) over which a transform smooths the prototypes' magnitudes
+#: before their ratio (relative) or difference (additive). A pixel-by-pixel
+#: ratio of two noisy magnitude maps is biased upwards (the mean of a ratio exceeds the ratio of the
 #: means): on London faces it overshot its target by 20 %; smoothed over 8 px
 #: it lands within 2 %. The width is fixed in the image, not per level: at 8
 #: pixels *of each level* the coarse levels' ratios were blurred over 64-128
@@ -533,6 +537,36 @@ def shift_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount
             t *= ratio
             t -= e
             pair.append(np.maximum(t, 0, out=t))
+        out.append(tuple(pair))
+    return out
+
+
+def add_target(current: Sigmas, plus: Sigmas, minus: Sigmas, amount: float,
+               smooth: float = RATIO_SMOOTH) -> Sigmas:
+    """Additive target: magnitude plus ``amount`` times a difference of magnitudes, as eq. 4-5 add.
+
+    ``sigma_t = max(sigma_current + a (sigma_plus - sigma_minus), 0)``, with
+    ``plus`` and ``minus`` smoothed over ``smooth`` full-resolution pixels
+    first (``smooth / 2**k`` at level ``k``), as :func:`shift_target` does.
+    Where the difference would take a magnitude below zero it stops at zero
+    (the gain's guard, ``1 / MAX_GAIN``, then bounds the change). Arrays in,
+    arrays out: one ``(sigma_x, sigma_y)`` pair per level.
+
+    >>> s = [(np.full((8, 8), 0.02, np.float32),) * 2]
+    >>> t = add_target(s, [(np.full((8, 8), 0.05, np.float32),) * 2], [(np.full((8, 8), 0.03, np.float32),) * 2], 1.0)
+    >>> round(float(t[0][0].mean()), 4)
+    0.04
+    """
+    a = np.float32(amount)
+    out = []
+    for k, (cur, num, den) in enumerate(zip(current, plus, minus)):
+        width = smooth / 2 ** k
+        pair = []
+        for c, n, d in zip(cur, num, den):
+            t = _smooth(n, width) - _smooth(d, width)
+            t *= a
+            t += c
+            pair.append(np.maximum(t, 0, out=t).astype(c.dtype, copy=False))
         out.append(tuple(pair))
     return out
 

@@ -11,8 +11,9 @@ young and old):
   magnitudes are measured in their own images and carried by the same warps);
 - new colour (eq. 5): ``c' = c_s + colour * (c_p2 - c_p1)``;
 - new texture (eq. 9): the subbands of ``c'`` rescaled towards the
-  destination's smoothed magnitudes (``absolute``) or by the ratio of the
-  destination's to the source's (``relative``), see :func:`transform`.
+  subject's smoothed magnitudes plus the prototypes' difference
+  (``additive``, the default), times their ratio (``relative``), or towards
+  the destination's (``absolute``), see :func:`transform`.
 
 Amounts are independent reals: 0 = none, 1 = the full prototype difference,
 2 = caricature, -1 = the reverse direction. The subject keeps its identity.
@@ -29,8 +30,8 @@ from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
 from .parallel import imap
-from .texture import (HALF_OCTAVE, RATIO_SMOOTH, Sigmas, blend_target, carried_magnitudes, face_box, face_mask,
-                      half_octave_size, match_texture, shift_target)
+from .texture import (HALF_OCTAVE, RATIO_SMOOTH, Sigmas, add_target, blend_target, carried_magnitudes, face_box,
+                      face_mask, half_octave_size, match_texture, shift_target)
 from .wavelet import default_levels
 from .warp import Mesh, border_anchors, densify, remap
 
@@ -78,18 +79,20 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     texture : float
         The texture amount (default 1). After the shape and colour transform, every
         subband of the result is rescaled towards a target smoothed magnitude
-        (eq. 9); the gain is raised to this power, so 0 = none, 1 = full,
-        0.5 = half-way in log-magnitude, 2 = exaggerated, -1 = the opposite
-        direction. Works with any colour amount, including 0, at every level.
+        (eq. 9) that moves this far: 0 = none, 1 = full, 0.5 = half-way (in
+        magnitude for ``additive``, in log magnitude for the other modes),
+        2 = exaggerated, -1 = the opposite direction. Works with any colour
+        amount, including 0, at every level.
     texture_options : TextureOptions, optional
-        ``mode``: ``"absolute"`` (eq. 9 as printed): the target is the
-        destination prototype's smoothed magnitude; the subject takes on the
-        destination's texture. ``"relative"`` (default): the target is the
-        subject's own magnitude times ``sigma_p2 / sigma_p1``: the subject
-        keeps its texture and receives the group difference, as shape and
-        colour do. Every magnitude is measured in its own image and carried
-        into the new shape by that image's warp. See the README for the
-        measurements behind the default. Also ``mask``, ``channels``, ``passes``.
+        ``mode``: ``"additive"`` (default): the target is the subject's own
+        magnitude plus ``sigma_p2 - sigma_p1``: the subject keeps its texture
+        and receives the group difference, as shape and colour do.
+        ``"relative"``: the subject's magnitude times ``sigma_p2 / sigma_p1``.
+        ``"absolute"`` (eq. 9 as printed): the destination prototype's
+        magnitude; the subject takes on the destination's texture. Every
+        magnitude is measured in its own image and carried into the new shape
+        by that image's warp. See the README for the measurements behind the
+        default. Also ``mask``, ``channels``, ``passes``.
     warp_options : WarpOptions, optional
     region : {"head", "all"}
         ``"head"`` (default): the changes apply to the head only (see
@@ -141,7 +144,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
-    need_p1 = colour != 0 or (texture != 0 and topt.mode == "relative")
+    need_p1 = colour != 0 or (texture != 0 and topt.mode != "absolute")
     jobs = [(subject, True)] + [(destination, False)] * need_p2 + [(source, False)] * need_p1
     (c_s, maps_s), *rest = imap(into_new_shape, jobs)
     c_p2, maps_p2 = rest.pop(0) if need_p2 else (None, None)
@@ -175,7 +178,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
                                       reuse=is_prototype, half=at_half)
 
         faces = [(subject, maps_s, False), (destination, maps_p2, True)] + \
-            [(source, maps_p1, True)] * (topt.mode == "relative")
+            [(source, maps_p1, True)] * (topt.mode != "absolute")
         inputs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * half
         sigmas = list(imap(magnitudes, inputs))
         roles = lambda s: (s[0], s[2] if len(s) > 2 else None, s[1])  # noqa: E731  (subject, source, destination)
@@ -259,13 +262,16 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
     fine texture (on the London set it raises the finest-level magnitude
     inside the face by ~80 %), which the texture step must not compound.
 
-    In log magnitude ``u = log(sigma + EPS)``:
-
+    - additive (default): ``sigma_t = max(sigma_s + a (sigma_p2 - sigma_p1), 0)``,
+      the analogue of eq. 4 and 5 in the magnitudes themselves
+      (:func:`facetex.texture.add_target`);
+    - relative, in log magnitude ``u = log(sigma + EPS)``:
+      ``u_t = u_s + a (u_p2 - u_p1)``, the same in log magnitude;
     - absolute: ``u_t = (1 - a) u_s + a u_p2`` (``a = 1``: eq. 9, the target
-      is the destination's magnitude exactly);
-    - relative: ``u_t = u_s + a (u_p2 - u_p1)``, the exact analogue of eq. 4
-      and 5; the two prototypes' magnitudes are smoothed over
-      ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
+      is the destination's magnitude exactly).
+
+    In additive and relative mode the two prototypes' magnitudes are smoothed
+    over ``RATIO_SMOOTH`` pixels first (see :mod:`facetex.texture`).
 
     The rescaling ends with the mean step (:func:`facetex.texture.match_texture`
     with ``means=True``): each subband's mean log magnitude inside the face
@@ -280,13 +286,15 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
 
     def targets(subject, source, destination, smooth):
         levels = len(subject)
-        sigmas = [subject, destination] + ([source] if opt.mode == "relative" else [])
+        sigmas = [subject, destination] + ([source] if opt.mode != "absolute" else [])
         if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
             sigmas = [s[:opt.levels] for s in sigmas]
         if opt.mode == "absolute":
             target = blend_target(sigmas[0], sigmas[1], amount)
-        else:
+        elif opt.mode == "relative":
             target = shift_target(sigmas[0], sigmas[1], sigmas[2], amount, smooth)
+        else:
+            target = add_target(sigmas[0], sigmas[1], sigmas[2], amount, smooth)
         return target + [None] * (levels - len(target))
 
     m = face_mask(template, image.shape[:2], layout) if opt.mask == "face" else None

@@ -187,14 +187,27 @@ def test_relative_texture_adds_the_group_difference(young_faces, prototypes):
     # textured by about sigma(old) / sigma(young) in the new shape.
     subject = Face(young_faces[3].template, young_faces[3].pixels())
     src, dst = prototypes["young_textured"], prototypes["old_textured"]
-    res = transform(subject, src, dst, texture=1.0)
+    relative = TextureOptions(mode="relative")
+    res = transform(subject, src, dst, texture=1.0, texture_options=relative)
     s_here = _carried_sigma(res, subject)
     ratio = _carried_sigma(res, dst) / _carried_sigma(res, src)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / (s_here * ratio) - 1) <= 0.15).all(), got / (s_here * ratio)
     # and the amount scales it in log-magnitude: -1 goes the other way
-    rev = transform(subject, src, dst, texture=-1.0)
+    rev = transform(subject, src, dst, texture=-1.0, texture_options=relative)
     assert (_sigma_inside(rev.image, rev.template) < got).all()
+
+
+def test_additive_texture_adds_the_difference_of_magnitudes(young_faces, prototypes):
+    # The default: the subject's magnitudes plus sigma(old) - sigma(young), in the new shape; both ways.
+    subject = Face(young_faces[3].template, young_faces[3].pixels())
+    src, dst = prototypes["young_textured"], prototypes["old_textured"]
+    for a in (1.0, -1.0):
+        res = transform(subject, src, dst, texture=a)
+        want = _carried_sigma(res, subject) + a * (_carried_sigma(res, dst) - _carried_sigma(res, src))
+        got = _sigma_inside(res.image, res.template)
+        assert (np.abs(got / want - 1) <= 0.15).all(), (a, got / want)
+    assert TextureOptions().mode == "additive"
 
 
 def test_texture_amount_zero_is_shape_and_colour_only(prototypes):
@@ -214,7 +227,7 @@ def _fields(seed, shapes=((32, 32), (16, 16))):
 
 
 def test_texture_targets_known_answers():
-    from facetex.texture import blend_target, shift_target
+    from facetex.texture import add_target, blend_target, shift_target
 
     cur, src, dst = _fields(0), _fields(1), _fields(2)
     close = lambda a, b, tol: all(np.allclose(x, y, rtol=tol, atol=1e-7) for pa, pb in zip(a, b) for x, y in zip(pa, pb))
@@ -225,6 +238,16 @@ def test_texture_targets_known_answers():
     up = shift_target(cur, dst, src, 0.7)                          # +a then -a: the start
     assert close(shift_target(up, dst, src, -0.7), cur, 1e-4)
     assert not close(up, cur, 0.05)
+    # additive (the default): the same four answers, and a subject equal to the source gets the destination
+    assert close(add_target(cur, dst, src, 0.0), cur, 1e-6)
+    assert close(add_target(cur, src, src, 1.0), cur, 1e-6)
+    big = [tuple(c + 0.02 for c in pair) for pair in cur]             # far enough above 0 that -a stays positive
+    there = add_target(big, dst, src, 0.7)
+    assert close(add_target(there, dst, src, -0.7), big, 1e-4) and not close(there, big, 0.05)
+    flat = [tuple(np.full_like(c, 0.01) for c in pair) for pair in cur]  # uniform fields: smoothing keeps them
+    assert close(add_target(flat, [tuple(f * 3 for f in p) for p in flat], flat, 1.0),
+                 [tuple(f * 3 for f in p) for p in flat], 1e-5)
+    assert all((t >= 0).all() for p in add_target(cur, src, dst, 5.0) for t in p)  # never below zero
     half = blend_target(cur, dst, 0.5)                             # half-way in log magnitude
     assert close(half, [tuple(np.sqrt((c + 1e-4) * (d + 1e-4)) - 1e-4 for c, d in zip(pc, pd))
                         for pc, pd in zip(cur, dst)], 1e-4)
@@ -239,10 +262,15 @@ def test_equal_prototypes_and_opposite_amounts_on_images():
     other = Face(Template(pts), _lines_image(rng, 96, (16, 80), 10))
     same = transform(subject, proto, proto, shape=0, colour=0, texture=1.0, region="all")
     assert np.abs(same.image - subject.image).max() < 2e-3  # equal source and destination: unchanged
-    up = transform(subject, other, proto, shape=0, colour=0, texture=0.8, region="all")
-    back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all")
-    moved = np.abs(up.image - subject.image).mean()
-    assert moved > 5e-3 and np.abs(back.image - subject.image).mean() < 0.25 * moved
+    # +a then -a returns near the start. Relative undoes itself to within the passes' tolerance. Additive
+    # less well (0.28 of the move here): where its target cannot be reached (texture asked for where the
+    # subject has none for a gain to amplify, or a magnitude taken to zero) the way back does not retrace it.
+    for mode, tolerance in (("relative", 0.25), ("additive", 0.4)):
+        opts = TextureOptions(mode=mode)
+        up = transform(subject, other, proto, shape=0, colour=0, texture=0.8, region="all", texture_options=opts)
+        back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all", texture_options=opts)
+        moved = np.abs(up.image - subject.image).mean()
+        assert moved > 5e-3 and np.abs(back.image - subject.image).mean() < tolerance * moved, mode
 
 
 def test_magnitudes_carried_by_a_warp_match_the_moved_image_and_lose_no_detail():
