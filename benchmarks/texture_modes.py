@@ -1,10 +1,10 @@
-"""Measure the two texture-transform modes on London faces (picks the default).
+"""Measure the texture-transform modes on London faces, side by side.
 
     python benchmarks/texture_modes.py [--subjects 12]
 
 Textured prototypes: young (age <= 22) and old (age >= 35). Subjects: faces
 aged 23-34, in neither prototype. Each is aged young -> old with shape = colour
-= 1 and texture = 1, in both modes. Per mode, inside the face at the three
+= 1 and texture = 1, in every mode. Per mode, inside the face at the three
 finest levels (luminance):
 
 - progress: log(sigma_result / sigma_subject) / log(sigma_old / sigma_young),
@@ -14,7 +14,14 @@ finest levels (luminance):
 - to old: sigma_result / sigma of the old prototype in the same shape;
 - identity: correlation of the result's smoothed-magnitude map with the
   subject's own (carried into the new shape): how much of its own texture
-  pattern (pores, freckles, moles) survives.
+  pattern (pores, freckles, moles) survives;
+- reached / target: the result's mean magnitude over the mode's own target
+  (additive: subject + old - young; relative: subject x old / young;
+  absolute: old), how far the passes get.
+
+Progress is a log ratio, the scale ``relative`` moves in: ``additive`` adds
+the same difference in magnitude, which is less in log for a subject whose
+magnitudes exceed the young prototype's.
 """
 
 from __future__ import annotations
@@ -30,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from common import ages, DATA, table  # noqa: E402
 from facetex.face import read_face  # noqa: E402
-from facetex.options import TextureOptions  # noqa: E402
+from facetex.options import MODES, TextureOptions  # noqa: E402
 from facetex.prototype import average  # noqa: E402
 from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes  # noqa: E402
 from facetex.transform import transform  # noqa: E402
@@ -53,7 +60,7 @@ def main() -> None:
     young = average(pick(lambda x: x <= 22), texture=True)
     old = average(pick(lambda x: x >= 35), texture=True)
     subjects = pick(lambda x: 23 <= x <= 34)[: args.subjects]
-    rows = {m: [] for m in ("absolute", "relative")}
+    rows = {m: [] for m in MODES}
     for s in subjects:
         base = transform(s, young, old, texture=0)
         mask = (face_mask(base.template, base.image.shape[:2], base.layout) > 0.99).astype(np.float32)
@@ -69,7 +76,8 @@ def main() -> None:
             progress = np.log(m_after / m_before) / np.log(m_old / m_young)
             corr = np.mean([np.corrcoef(after[k][o][inside[k]], before[k][o][inside[k]])[0, 1]
                             for k in range(3) for o in range(2)])
-            target = m_old if mode == "absolute" else m_before * m_old / m_young
+            target = {"absolute": m_old, "relative": m_before * m_old / m_young,
+                      "additive": m_before + m_old - m_young}[mode]
             rows[mode].append((progress.mean(), (m_after / m_old).mean(), corr, (m_after / target).mean()))
     out = []
     for mode, r in rows.items():
