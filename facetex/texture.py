@@ -464,13 +464,15 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
 #: Width (Gaussian sigma, in full-resolution pixels: ``RATIO_SMOOTH / 2**k``
 #: at level ``k``) over which a transform smooths the prototypes' magnitudes
 #: before their ratio (relative) or difference (additive). A pixel-by-pixel
-#: ratio of two noisy magnitude maps is biased upwards (the mean of a ratio exceeds the ratio of the
-#: means): on London faces it overshot its target by 20 %; smoothed over 8 px
-#: it lands within 2 %. The width is fixed in the image, not per level: at 8
-#: pixels *of each level* the coarse levels' ratios were blurred over 64-128
-#: px, which lost where the prototypes differ, and the transform delivered
-#: 0.72 of the age difference in ageing and 0.52 in rejuvenation (0.96 and
-#: 0.77 at 8 image pixels; ``benchmarks/perceived_age.py``).
+#: ratio of two noisy magnitude maps is biased upwards (the mean of a ratio
+#: exceeds the ratio of the means): on London faces it overshot its target
+#: by 20 %; smoothed over 8 px it lands within 2 %. The width is fixed in
+#: the image, not per level: at 8 pixels *of each level* the coarse levels'
+#: ratios were blurred over 64-128 px, which lost where the prototypes
+#: differ, and the transform delivered 0.72 of the age difference in ageing
+#: and 0.52 in rejuvenation (0.96 and 0.77 at 8 image pixels;
+#: ``benchmarks/perceived_age.py``). A difference is not biased so; for
+#: ``additive`` 8 px measured closest to the full difference (README).
 RATIO_SMOOTH = 8.0
 
 
@@ -513,6 +515,17 @@ def blend_target(current: Sigmas, toward: Sigmas, amount: float) -> Sigmas:
             for cur, tw in zip(current, toward)]
 
 
+def _with_prototypes(current: Sigmas, plus: Sigmas, minus: Sigmas, smooth: float, combine) -> Sigmas:
+    """``combine(sigma, plus, minus)`` per subband, the two prototypes' magnitudes smoothed first.
+
+    The smoothing is ``smooth / 2**k`` pixels at level ``k`` (``smooth``
+    full-resolution pixels at every level, the finest being level 0).
+    ``combine`` must not write into its ``plus`` and ``minus`` arguments.
+    """
+    return [tuple(combine(c, _smooth(p, smooth / 2 ** k), _smooth(m, smooth / 2 ** k)) for c, p, m in zip(*pairs))
+            for k, pairs in enumerate(zip(current, plus, minus))]
+
+
 def shift_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount: float,
                  smooth: float = RATIO_SMOOTH) -> Sigmas:
     """Relative target: ``log`` magnitude shifted by ``amount`` times a log ratio, as eq. 4-5 shift.
@@ -523,22 +536,19 @@ def shift_target(current: Sigmas, numerator: Sigmas, denominator: Sigmas, amount
     and the ratio clipped to ``[1 / MAX_GAIN, MAX_GAIN]``.
     """
     e = np.float32(EPS)
-    out = []
-    for k, (cur, num, den) in enumerate(zip(current, numerator, denominator)):
-        pair = []
-        width = smooth / 2 ** k
-        for c, n, d in zip(cur, num, den):
-            ratio = _smooth(n, width) + e
-            ratio /= _smooth(d, width) + e
-            np.clip(ratio, np.float32(1 / MAX_GAIN), np.float32(MAX_GAIN), out=ratio)
-            if amount != 1:  # ratio ** a == exp(a (u_num - u_den))
-                ratio = cv2.pow(ratio, float(amount))
-            t = c + e
-            t *= ratio
-            t -= e
-            pair.append(np.maximum(t, 0, out=t))
-        out.append(tuple(pair))
-    return out
+
+    def combine(c, n, d):
+        ratio = n + e
+        ratio /= d + e
+        np.clip(ratio, np.float32(1 / MAX_GAIN), np.float32(MAX_GAIN), out=ratio)
+        if amount != 1:  # ratio ** a == exp(a (u_num - u_den))
+            ratio = cv2.pow(ratio, float(amount))
+        t = c + e
+        t *= ratio
+        t -= e
+        return np.maximum(t, 0, out=t)
+
+    return _with_prototypes(current, numerator, denominator, smooth, combine)
 
 
 def add_target(current: Sigmas, plus: Sigmas, minus: Sigmas, amount: float,
@@ -558,17 +568,14 @@ def add_target(current: Sigmas, plus: Sigmas, minus: Sigmas, amount: float,
     0.04
     """
     a = np.float32(amount)
-    out = []
-    for k, (cur, num, den) in enumerate(zip(current, plus, minus)):
-        width = smooth / 2 ** k
-        pair = []
-        for c, n, d in zip(cur, num, den):
-            t = _smooth(n, width) - _smooth(d, width)
-            t *= a
-            t += c
-            pair.append(np.maximum(t, 0, out=t).astype(c.dtype, copy=False))
-        out.append(tuple(pair))
-    return out
+
+    def combine(c, p, m):
+        t = p - m
+        t *= a
+        t += c
+        return np.maximum(t, 0, out=t).astype(c.dtype, copy=False)
+
+    return _with_prototypes(current, plus, minus, smooth, combine)
 
 
 def mean_in_mask(sigmas: Sigmas, mask: np.ndarray | None) -> np.ndarray:
