@@ -89,6 +89,11 @@ class TextureOptions:
         if not isinstance(self.passes, int) or isinstance(self.passes, bool) or not 1 <= self.passes <= 10:
             raise FacetexError(f"texture passes must be a whole number from 1 to 10, got {self.passes!r}")
 
+    @property
+    def uses_source(self) -> bool:
+        """Whether a transform's texture target reads the source prototype (every mode but ``absolute``)."""
+        return self.mode != "absolute"
+
 
 @dataclass(frozen=True)
 class WarpOptions:

@@ -144,7 +144,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
 
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
-    need_p1 = colour != 0 or (texture != 0 and topt.mode != "absolute")
+    need_p1 = colour != 0 or (texture != 0 and topt.uses_source)
     jobs = [(subject, True)] + [(destination, False)] * need_p2 + [(source, False)] * need_p1
     (c_s, maps_s), *rest = imap(into_new_shape, jobs)
     c_p2, maps_p2 = rest.pop(0) if need_p2 else (None, None)
@@ -178,7 +178,7 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
                                       reuse=is_prototype, half=at_half)
 
         faces = [(subject, maps_s, False), (destination, maps_p2, True)] + \
-            [(source, maps_p1, True)] * (topt.mode != "absolute")
+            [(source, maps_p1, True)] * topt.uses_source
         inputs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * half
         sigmas = list(imap(magnitudes, inputs))
         roles = lambda s: (s[0], s[2] if len(s) > 2 else None, s[1])  # noqa: E731  (subject, source, destination)
@@ -286,7 +286,7 @@ def transform_texture(image: np.ndarray, subject: Sigmas, source: Sigmas | None,
 
     def targets(subject, source, destination, smooth):
         levels = len(subject)
-        sigmas = [subject, destination] + ([source] if opt.mode != "absolute" else [])
+        sigmas = [subject, destination] + ([source] if opt.uses_source else [])
         if opt.levels:  # only the finest levels: the coarser ones keep the colour step's structure
             sigmas = [s[:opt.levels] for s in sigmas]
         if opt.mode == "absolute":
