@@ -127,7 +127,7 @@ def cmd_average(args) -> int:
     proto = average(faces, align=args.align, resize=args.resize, texture=args.texture,
                     texture_options=from_arguments(TextureOptions, args),
                     warp_options=from_arguments(WarpOptions, args), workers=args.workers, progress=True,
-                    skip_bad=args.skip_bad, warn=warn)
+                    skip_bad=args.skip_bad, warn=warn, regions=not args.no_regions)
     write_face(out_img, proto)
     _report(args, f"averaged {len(faces) - len(skipped)} faces into {out_img} (+ {out_tem.name}) in "
                   f"{time.perf_counter() - t0:.2f} s")
@@ -164,7 +164,7 @@ def cmd_transform(args) -> int:
     out_img, out_tem = _output_paths(args.output, inputs)
     t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
-                       texture_options=topt, warp_options=wopt, region=args.region)
+                       texture_options=topt, warp_options=wopt, region=args.region, regions=not args.no_regions)
     write_face(out_img, result)
     _report(args, f"wrote {out_img} (+ {out_tem.name}) in {time.perf_counter() - t0:.2f} s")
     return 0
@@ -663,6 +663,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="scale faces of another size to the most common size (default: refuse mixed sizes)")
     p.add_argument("--texture", action="store_true",
                    help="texture-enhanced prototype (eq. 6-8): restore the members' wrinkles and stubble")
+    p.add_argument("--no-regions", action="store_true",
+                   help="do not record where the members have skin and hair (transforms then estimate it from the "
+                        "prototype's image)")
     _add_texture_options(p)
     _add_layout(p)
     p.add_argument("--skip-bad", action="store_true", help="leave out unusable faces (reported) instead of stopping")
@@ -688,6 +691,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--region", choices=["head", "all"], default="head",
                    help="where the transform applies: the head (default; the background, clothing and long hair "
                         "beyond the template stay the subject's own) or the whole image (the paper's form)")
+    p.add_argument("--no-regions", action="store_true",
+                   help="beyond the face proper, apply the prototypes' difference wherever it is, instead of skin's "
+                        "to skin and hair's to hair, none to the backdrop and clothes (default)")
     _add_layout(p)
     p.set_defaults(func=cmd_transform)
 

@@ -177,8 +177,8 @@ def cmd_caricature(args) -> int:
     args._extra_inputs = [norm.path]
     topt, wopt = _texture(args), _warp(args)
     return _run(args, lambda f: caricature(f, norm, args.amount, shape=args.shape, colour=args.colour,
-                                           texture=args.texture, texture_options=topt, warp_options=wopt),
-                "caricature")
+                                           texture=args.texture, texture_options=topt, warp_options=wopt,
+                                           regions=not args.no_regions), "caricature")
 
 
 def cmd_mask(args) -> int:
@@ -418,6 +418,8 @@ def add_verbs(add) -> None:
                    help="how far: 0.5 = half the face's difference again (default), -1 = the norm")
     for part in ("shape", "colour", "texture"):
         p.add_argument(f"--{part}", type=float, default=None, metavar="K", help=f"{part} amount (default --amount)")
+    p.add_argument("--no-regions", action="store_true",
+                   help="beyond the face proper, change every pixel, not skin by skin's difference and hair by hair's")
     _texture_options(p, mode=True)
     p.set_defaults(func=cmd_caricature)
 

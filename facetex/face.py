@@ -41,6 +41,11 @@ class Face:
     layout : Layout or None
         The template's layout: the one given, else the shipped layout with
         this many points, else None (verbs that need one say so).
+    regions : RegionColours or None
+        For a prototype: where its members had skin and hair, and their
+        colours there (:class:`facetex.regions.RegionColours`), made by
+        :func:`facetex.prototype.average` and carried in its PNG. Any change
+        of the image or template drops it.
     """
 
     template: Template
@@ -48,6 +53,7 @@ class Face:
     path: Path | None = None
     size: tuple[int, int] | None = None
     layout: Layout | None = None
+    regions: object | None = None
 
     def __post_init__(self):
         if self.image is None and self.path is None:
@@ -63,7 +69,7 @@ class Face:
 
     def evolve(self, template: Template | None = None, image: np.ndarray | None = None) -> "Face":
         """A new face with this one's path and layout and the given template and/or image."""
-        changes = {"template": template or self.template}
+        changes = {"template": template or self.template, "regions": None}  # they describe the old pixels
         if image is not None:
             changes.update(image=image, size=None)
         return dataclasses.replace(self, **changes)
@@ -210,7 +216,7 @@ def resized(face: Face, size: tuple[int, int]) -> Face:
 
     img = face.pixels()
     if img.shape[:2] == tuple(size):
-        return face.evolve(image=img)
+        return dataclasses.replace(face, image=img, size=None)
     interpolation = cv2.INTER_AREA if size[0] * size[1] < img.shape[0] * img.shape[1] else cv2.INTER_LINEAR
     small = cv2.resize(img, (size[1], size[0]), interpolation=interpolation)
     pts = scale_points(face.points, img.shape[:2], size)
@@ -247,5 +253,10 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
     image_path = Path(image_path)
     if not np.isfinite(face.template.points).all():
         raise FacetexError("refusing to write non-finite point coordinates", tem_path_for(image_path))
-    data = encode_image(face.pixels(), check_image_name(image_path))
+    chunks = {}
+    if face.regions is not None:  # a prototype's member regions travel inside its PNG
+        from .regions import REGIONS_CHUNK
+
+        chunks[REGIONS_CHUNK] = face.regions.to_bytes()
+    data = encode_image(face.pixels(), check_image_name(image_path), chunks)
     atomic_write_files({image_path: data, tem_path_for(image_path): format_tem(face.template).encode("utf-8")})

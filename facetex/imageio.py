@@ -218,10 +218,11 @@ def to_uint8(image: np.ndarray) -> np.ndarray:
     return cv2.convertScaleAbs(np.maximum(np.asarray(image, dtype=np.float32), np.float32(0)), alpha=255.0)
 
 
-def encode_image(image: np.ndarray, ext: str) -> bytes:
+def encode_image(image: np.ndarray, ext: str, chunks: dict | None = None) -> bytes:
     """Encode float32 RGB(A) [0, 1] (or uint8) as 8-bit sRGB bytes of format ``ext``.
 
-    A 4-channel image keeps its alpha (PNG, TIFF only).
+    A 4-channel image keeps its alpha (PNG, TIFF only). ``chunks``: extra PNG
+    chunks (4-byte kind -> body) that a PNG carries (other formats ignore them).
     """
     img8 = image if image.dtype == np.uint8 else to_uint8(image)
     if img8.ndim == 3 and img8.shape[2] == 4:
@@ -243,10 +244,14 @@ def encode_image(image: np.ndarray, ext: str) -> bytes:
     ok, buf = cv2.imencode(ext, img8, params)
     if not ok:
         raise FacetexError(f"cannot encode image as {ext}")
-    info = _provenance.get()
-    if ext == ".png" and info is not None:
-        return _with_text_chunk(buf.tobytes(), PROVENANCE_KEY, json.dumps(info, sort_keys=True, separators=(",", ":")))
-    return buf.tobytes()
+    data = buf.tobytes()
+    if ext == ".png":
+        for kind, body in (chunks or {}).items():
+            data = with_png_chunk(data, kind, body)
+        info = _provenance.get()
+        if info is not None:
+            data = _with_text_chunk(data, PROVENANCE_KEY, json.dumps(info, sort_keys=True, separators=(",", ":")))
+    return data
 
 
 #: The PNG text-chunk keyword under which a job records how a stimulus was made.
@@ -259,27 +264,39 @@ def provenance(info: dict):
     return _provenance.set(info)
 
 
-def _with_text_chunk(png: bytes, key: str, text: str) -> bytes:
-    """``png`` with a ``tEXt`` chunk ``key``/``text`` right after its header chunk."""
-    body = key.encode("latin-1") + b"\x00" + text.encode("latin-1", "replace")
-    chunk = struct.pack(">I", len(body)) + b"tEXt" + body + struct.pack(">I", zlib.crc32(b"tEXt" + body))
+def with_png_chunk(png: bytes, kind: bytes, body: bytes) -> bytes:
+    """``png`` with a chunk ``kind`` (4 bytes) holding ``body``, right after its header chunk."""
+    chunk = struct.pack(">I", len(body)) + kind + body + struct.pack(">I", zlib.crc32(kind + body))
     end_of_header = 8 + 25  # signature + IHDR chunk
     return png[:end_of_header] + chunk + png[end_of_header:]
 
 
-def read_png_text(data: bytes, key: str) -> str | None:
-    """The text of ``data``'s (PNG bytes) ``tEXt`` chunk ``key``, or None."""
-    want = key.encode("latin-1") + b"\x00"
+def _with_text_chunk(png: bytes, key: str, text: str) -> bytes:
+    """``png`` with a ``tEXt`` chunk ``key``/``text`` right after its header chunk."""
+    return with_png_chunk(png, b"tEXt", key.encode("latin-1") + b"\x00" + text.encode("latin-1", "replace"))
+
+
+def read_png_chunk(data: bytes, kind: bytes, prefix: bytes = b"") -> bytes | None:
+    """The body (after ``prefix``) of the first chunk ``kind`` of PNG bytes ``data`` whose body starts
+    with ``prefix``, or None (also for data that is not a PNG)."""
+    if data[:8] != b"\x89PNG\r\n\x1a\n":
+        return None
     pos = 8
     while pos + 8 <= len(data):
         n = int.from_bytes(data[pos:pos + 4], "big")
-        kind = data[pos + 4:pos + 8]
-        if kind == b"tEXt" and data[pos + 8:pos + 8 + len(want)] == want:
-            return data[pos + 8 + len(want):pos + 8 + n].decode("latin-1")
-        if kind == b"IEND":
+        here = data[pos + 4:pos + 8]
+        if here == kind and data[pos + 8:pos + 8 + len(prefix)] == prefix:
+            return data[pos + 8 + len(prefix):pos + 8 + n]
+        if here == b"IEND":
             return None
         pos += 12 + n
     return None
+
+
+def read_png_text(data: bytes, key: str) -> str | None:
+    """The text of ``data``'s (PNG bytes) ``tEXt`` chunk ``key``, or None."""
+    body = read_png_chunk(data, b"tEXt", key.encode("latin-1") + b"\x00")
+    return None if body is None else body.decode("latin-1")
 
 
 def encode_gif(frames, duration_ms: int = 100, loop: bool = True) -> bytes:

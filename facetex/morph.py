@@ -83,17 +83,21 @@ def loop(faces: Sequence[Face], steps: int = 5, **options) -> list[Face]:
 
 def caricature(face: Face, norm: Face, amount: float = 0.5, *, shape: float | None = None,
                colour: float | None = None, texture: float | None = None,
-               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None) -> Face:
+               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None,
+               regions: bool = True) -> Face:
     """``face`` moved away from ``norm`` by ``amount`` times its difference from it (eq. 4, 5, 9).
 
     The transform from ``norm`` to ``face`` applied to ``face``:
     ``x' = x + amount (x - fit(x_norm))`` and likewise for colour and (in
     log smoothed magnitude) texture. ``shape``, ``colour`` and ``texture``
     override ``amount`` for one part. Negative amounts give anti-caricatures
-    (towards the norm; -1 reaches it).
+    (towards the norm; -1 reaches it). ``regions``: as for
+    :func:`~facetex.transform.transform` (the face's own difference from the
+    norm, class by class beyond the face proper).
     """
     from .transform import transform
 
     amount = check_amount("caricature", amount)
     parts = {n: amount if v is None else v for n, v in (("shape", shape), ("colour", colour), ("texture", texture))}
-    return transform(face, norm, face, **parts, texture_options=texture_options, warp_options=warp_options)
+    return transform(face, norm, face, **parts, texture_options=texture_options, warp_options=warp_options,
+                     regions=regions)

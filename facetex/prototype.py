@@ -33,8 +33,11 @@ import cv2
 import numpy as np
 
 from . import alignment as _align
+from . import regions as rg
 from .errors import FacetexError
 from .face import Face, check_compatible, resized, scale_points
+from .layout import face_scale
+from .regions import can_segment
 from .options import TextureOptions, WarpOptions
 from .parallel import imap
 from .progress import track
@@ -67,7 +70,7 @@ ALIGNMENTS = ("procrustes", "two-point", "none")
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
             texture: bool = False, texture_options: TextureOptions | None = None,
             warp_options: WarpOptions | None = None, workers: int | None = None,
-            progress: bool = False, skip_bad: bool = False, warn=None) -> Face:
+            progress: bool = False, skip_bad: bool = False, warn=None, regions: bool = True) -> Face:
     """The prototype of ``faces``: shape and colour (eq. 1-3), optionally texture (eq. 6-8).
 
     Parameters
@@ -96,6 +99,12 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         changed size) is left out, reported through ``warn``, and the
         prototype is made again from the others (so its shape is not in the
         mean either). Otherwise the first such face raises :class:`FacetexError`.
+    regions : bool
+        Also record where the members have skin and hair and their mean
+        colour there (:class:`facetex.regions.RegionColours`, on the result's
+        ``regions``; its PNG carries them), so that a transform can take the
+        prototypes' difference class by class (default True; needs a layout
+        with a ``face`` mask, otherwise nothing is recorded).
 
     Returns
     -------
@@ -118,7 +127,10 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     layout = faces[0].layout
     # With the face mask, texture is measured and restored only on the mask's box (beyond it the gain is 1).
     box = face_box(template, layout, size, default_levels(size)) if texture and topt.mask == "face" else None
-    frame = MemberFrame(mean, size, lines, k, texture, topt.channels, skip_bad, box)
+    region_scale = None
+    if regions and can_segment(layout):
+        region_scale = rg.region_scale(mean, layout)
+    frame = MemberFrame(mean, size, lines, k, texture, topt.channels, skip_bad, box, layout, region_scale)
     sums = summed_members(faces, frame, workers, progress)
     for _, problem in sums.bad:
         (warn or (lambda m: None))(f"skipped: {problem}")
@@ -128,7 +140,8 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         if not rest:
             raise FacetexError("no usable faces left to average")
         return average(rest, align=align, resize=resize, texture=texture, texture_options=topt,
-                       warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn)
+                       warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn,
+                       regions=regions)
     total, member_sigma = sums.total(), sums.sigma
     total *= np.float32(1.0 / len(faces))
     if texture:
@@ -140,7 +153,11 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
             total[y:y + h, x:x + w] = match_texture(total[y:y + h, x:x + w], member_sigma.mean(),
                                                     mask=mask[y:y + h, x:x + w], channels=topt.channels,
                                                     passes=topt.passes)
-    return Face(template, total, layout=layout)
+    colours = None
+    if sums.regions is not None:
+        unit = face_scale((mean + 0.5) * region_scale - 0.5, layout)
+        colours = sums.regions.result(region_scale, size, unit)
+    return Face(template, total, layout=layout, regions=colours)
 
 
 # --------------------------------------------------------------------------- the members' sums
@@ -169,6 +186,8 @@ class MemberFrame:
     channels: str
     skip_bad: bool
     box: tuple | None = None  # (x, y, w, h): where the texture is measured, see average()
+    layout: object | None = None
+    region_scale: float | None = None  # record the members' regions at this reduction (None: not at all)
 
     @functools.cached_property
     def mesh(self) -> Mesh:
@@ -180,7 +199,8 @@ class MemberFrame:
         return state
 
     def warp(self, face: Face):
-        """``(warped image, smoothed magnitudes or None)`` of one member, or ``(None, its FacetexError)``."""
+        """``(warped image, smoothed magnitudes or None, regions or None)`` of one member, or
+        ``(None, its FacetexError, None)``."""
         try:
             if tuple(face.size) != tuple(self.size):
                 face = resized(face, self.size)
@@ -189,7 +209,7 @@ class MemberFrame:
         except FacetexError as exc:
             if not self.skip_bad:
                 raise
-            return None, exc
+            return None, exc, None
         warped = remap(own, mapx, mapy)
         sigmas = None
         if self.texture:  # analysed in the member's own frame, then warped (see texture.warped_magnitudes)
@@ -200,7 +220,12 @@ class MemberFrame:
             own_box = face_box(face.template, face.layout, self.size, levels) if self.box else None
             sigmas = carried_magnitudes(own, mapx[y:y + bh, x:x + bw], mapy[y:y + bh, x:x + bw],
                                         channels=self.channels, levels=levels, box=own_box)
-        return warped, sigmas
+        region = None
+        if self.region_scale is not None:  # its memberships and colours, carried into the prototype's frame
+            probs, small, scale = rg.member_regions(own, face.points, self.layout)
+            maps = rg.reduced_maps(mapx, mapy, self.region_scale, self.size, scale)
+            region = (rg.warp_reduced(probs[:, :, :len(rg.CHANGED)], maps), rg.warp_reduced(small, maps))
+        return warped, sigmas, region
 
 
 @dataclass
@@ -217,8 +242,9 @@ class MemberSum:
     count: int = 0
     bad: list = field(default_factory=list)  # (index among all members, message)
     colour8: np.ndarray | None = None
+    regions: rg.RegionSum | None = None
 
-    def add(self, warped: np.ndarray, sigmas) -> None:
+    def add(self, warped: np.ndarray, sigmas, region=None) -> None:
         if warped.dtype == np.uint8:
             if self.colour8 is None:
                 self.colour8 = np.zeros(warped.shape, np.float32)
@@ -228,6 +254,9 @@ class MemberSum:
         if sigmas is not None:
             self.sigma = self.sigma or SigmaSum()
             self.sigma.add(sigmas)
+        if region is not None:
+            self.regions = self.regions or rg.RegionSum()
+            self.regions.add(*region)
         self.count += 1
 
     def total(self) -> np.ndarray | None:
@@ -252,6 +281,11 @@ class MemberSum:
                 self.sigma = other.sigma
             else:
                 self.sigma.merge(other.sigma)
+        if other.regions is not None:
+            if self.regions is None:
+                self.regions = other.regions
+            else:
+                self.regions.merge(other.regions)
         self.count += other.count
         self.bad += other.bad
         return self
@@ -266,11 +300,11 @@ def sum_chunk(start: int, faces: Sequence[Face], frame: MemberFrame) -> MemberSu
     """The :class:`MemberSum` of members ``start, start + 1, ...`` in order (the map step; runs on a worker)."""
     out = MemberSum()
     for i, face in enumerate(faces, start):
-        warped, sigmas = frame.warp(face)
+        warped, sigmas, region = frame.warp(face)
         if warped is None:
             out.bad.append((i, str(sigmas)))
         else:
-            out.add(warped, sigmas)
+            out.add(warped, sigmas, region)
     return out
 
 
@@ -320,11 +354,11 @@ def summed_members(faces: Sequence[Face], frame: MemberFrame, workers: int | Non
         for start in starts:
             part = MemberSum()
             for i in range(start, min(start + CHUNK, len(faces))):
-                warped, sigmas = next(results)
+                warped, sigmas, region = next(results)
                 if warped is None:
                     part.bad.append((i, str(sigmas)))
                 else:
-                    part.add(warped, sigmas)
+                    part.add(warped, sigmas, region)
             yield part
 
     return tree_sum(local_chunks(), combine_sums)

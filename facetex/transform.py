@@ -29,6 +29,7 @@ from .errors import FacetexError
 from .face import Face, check_compatible
 from .layout import face_scale
 from .options import TextureOptions, WarpOptions, check_amount
+from .regions import can_segment
 from .parallel import imap
 from .texture import (HALF_OCTAVE, RATIO_SMOOTH, Sigmas, add_target, blend_target, carried_magnitudes, face_box,
                       face_mask, half_octave_size, match_texture, shift_target)
@@ -66,7 +67,7 @@ def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.n
 
 def transform(subject: Face, source: Face, destination: Face, *, shape: float = 1.0,
               colour: float = 1.0, texture: float = 1.0, texture_options: TextureOptions | None = None,
-              warp_options: WarpOptions | None = None, region: str = "head") -> Face:
+              warp_options: WarpOptions | None = None, region: str = "head", regions: bool = True) -> Face:
     """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9).
 
     Parameters
@@ -100,6 +101,12 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         template's hair contour stay the subject's own, pixel for pixel.
         ``"all"``: the whole image, as in the paper (the prototypes' blurred
         hair and clothing then add ghosts around the head).
+    regions : bool
+        With ``region="head"`` (default True): beyond the face proper, change
+        skin by the prototypes' difference of skin, hair by their difference
+        of hair, and the subject's backdrop and clothes not at all
+        (:func:`colour_change`); False: the prototypes' difference at every
+        pixel of the head region, whatever each image has there.
 
     Returns
     -------
@@ -151,7 +158,11 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     c_p1, maps_p1 = rest.pop(0) if need_p1 else (None, None)
     out = c_s
     if colour != 0:  # c_s + b (c_p2 - c_p1), in place on one new array
-        out = np.subtract(c_p2, c_p1)
+        if regions and alpha is not None and can_segment(subject.layout):
+            out = colour_change(c_s, c_p1, c_p2, (subject, maps_s), (source, maps_p1), (destination, maps_p2),
+                                new - offset, subject.layout)
+        else:
+            out = np.subtract(c_p2, c_p1)
         out *= np.float32(colour)
         out += c_s
     template = subject.template.with_points(new)
@@ -197,6 +208,66 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         whole[y0:y0 + fh, x0:x0 + fw] = blend
         out = whole
     return subject.evolve(template, out)
+
+
+#: Where the face proper ends for the colour step, inter-pupil distances inside the face outline:
+#: deeper than ``INTERIOR[0] + INTERIOR[1] / 2`` the prototypes' pixel difference applies as it is
+#: (the template aligns every image there), towards the outline their difference by class.
+INTERIOR = (0.12, 0.1)
+
+
+def colour_change(c_s: np.ndarray, c_p1: np.ndarray, c_p2: np.ndarray, subject, source, destination,
+                  points: np.ndarray, layout) -> np.ndarray:
+    """The colour step's change in the new shape, class by class (a new array ``(h, w, 3)``).
+
+    ``c_s``, ``c_p1``, ``c_p2``: the subject and the two prototypes warped
+    into the new shape (float32 RGB, the transform's frame); ``subject``,
+    ``source`` and ``destination``: ``(Face, (mapx, mapy))``, each face with
+    the full-resolution maps that warped it; ``points``: the new shape,
+    ``(x, y)`` pixels of the frame.
+
+    Inside the face proper (:data:`INTERIOR`), the prototypes' difference
+    ``c_p2 - c_p1`` as eq. 5 has it. Beyond it, at each pixel,
+    ``sum_r m_r (C_p2,r - C_p1,r)`` over the classes ``r`` a transform changes
+    (skin, hair): ``m_r`` the subject's own membership there
+    (:func:`facetex.regions.segment`, at full resolution along its edges)
+    and ``C_p,r`` the prototype's colour *of that class* there (its members'
+    mean colour where they have it, :func:`facetex.regions.prototype_colours`).
+    So the backdrop and clothes do not change, a bald head gets the
+    difference of skin (no hair), and hair the difference of hair.
+    """
+    from . import regions as rg
+
+    (sf, smaps), (p1, maps1), (p2, maps2) = subject, source, destination
+    h_full, w_full = c_s.shape[:2]
+    scale = rg.region_scale(points, layout)
+    own = rg.segment(sf.pixels(), sf.points, layout)
+    coef = rg.warp_reduced(own.coef, rg.reduced_maps(*smaps, scale, sf.size, own.scale))
+    member = own.full(c_s, coef)  # (h, w, 2): the subject's skin and hair, along its own edges
+    colours = []
+    for face, maps in ((p1, maps1), (p2, maps2)):
+        rc = rg.prototype_colours(face, layout)
+        present = rc.weight.reshape(-1, len(rg.CHANGED)).max(axis=0) > 0.05
+        colours.append((rg.warp_reduced(rc.colour, rg.reduced_maps(*maps, scale, face.size, rc.scale)), present))
+    (col1, has1), (col2, has2) = colours
+    diff = col2 - col1
+    diff[:, :, ~(has1 & has2)] = 0  # a class one prototype lacks has no difference
+    h, w = diff.shape[:2]
+    diff = cv2.resize(diff.reshape(h, w, -1), (w_full, h_full), interpolation=cv2.INTER_LINEAR)
+    small = np.zeros((h, w), np.uint8)
+    p = (np.asarray(points, np.float64) + 0.5) * np.array([w / w_full, h / h_full]) - 0.5
+    cv2.fillPoly(small, [np.rint(p[list(o)] * 16).astype(np.int32) for o in layout.masks["face"]], 1, shift=4)
+    unit = face_scale(p, layout)
+    depth = cv2.distanceTransform(small, cv2.DIST_L2, 3)
+    interior = np.clip((depth - INTERIOR[0] * unit) / (INTERIOR[1] * unit) + 0.5, 0, 1)
+    interior = cv2.resize(interior, (w_full, h_full), interpolation=cv2.INTER_LINEAR)
+    change = np.subtract(c_p2, c_p1)
+    change *= interior[:, :, None]
+    rest = member[:, :, 0:1] * diff[:, :, 0:3]
+    rest += member[:, :, 1:2] * diff[:, :, 3:6]
+    rest *= (1 - interior)[:, :, None]
+    change += rest
+    return change
 
 
 def head_alpha(points: np.ndarray, size: tuple[int, int], grow: float, feather: float,

@@ -160,14 +160,42 @@ def test_transforms_leave_the_background_of_every_london_face_alone(london, prot
 
 @pytest.mark.data
 def test_the_head_mask_does_not_change_the_face(london, prototypes):
+    """Confining a transform to the head's box and mask changes nothing in the face (regions aside: they
+    change the face's rim by design, see the next test)."""
     from facetex.face import read_face
     from facetex.texture import face_mask
 
     s = read_face(london / "001_03.jpg", load=True)
     young, old = prototypes["young_textured"], prototypes["old_textured"]
     for texture, worst, mean in ((0.0, 0.05, 0.01), (1.0, 2.0, 0.2)):
-        head = transform(s, young, old, texture=texture)
+        head = transform(s, young, old, texture=texture, regions=False)
         whole = transform(s, young, old, texture=texture, region="all")
         inside = face_mask(head.template, head.size, head.layout, feather=0) > 0.5
         d = np.abs(head.image - whole.image)[inside] * 255
         assert d.max() <= worst and d.mean() <= mean, (texture, d.max(), d.mean())
+
+
+@pytest.mark.data
+def test_regions_leave_the_face_proper_as_eq5_has_it(london, prototypes):
+    """Deep inside the face outline the colour step is eq. 5 exactly, with or without regions; the
+    difference by class starts towards the outline."""
+    import cv2
+
+    from facetex.face import read_face
+    from facetex.layout import face_scale
+    from facetex.transform import INTERIOR
+
+    s = read_face(london / "036_03.jpg", load=True)
+    young, old = prototypes["young_textured"], prototypes["old_textured"]
+    by_class = transform(s, young, old, texture=0)
+    plain = transform(s, young, old, texture=0, regions=False)
+    face = np.zeros(s.size, np.uint8)
+    pts = by_class.points
+    cv2.fillPoly(face, [np.rint(pts[list(o)]).astype(np.int32) for o in s.layout.masks["face"]], 1)
+    depth = cv2.distanceTransform(face, cv2.DIST_L2, 3)
+    unit = face_scale(pts, s.layout)
+    deep = depth > (INTERIOR[0] + INTERIOR[1] / 2 + 0.05) * unit  # + the reduced grid of the ramp
+    assert deep.sum() > 100_000
+    assert np.abs(by_class.image - plain.image)[deep].max() < 1e-5
+    rim = (depth > 0) & (depth < INTERIOR[0] * unit)
+    assert np.abs(by_class.image - plain.image)[rim].mean() > 1 / 255  # and the rim does follow the classes
