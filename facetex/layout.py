@@ -56,6 +56,9 @@ class Layout:
     not_face : tuple of int
         Points outside the face proper (hair contour, neck), left out of the
         face hull.
+    corners : tuple of int
+        Points where the masks' outlines turn sharply (the neck's base, where
+        an ear meets the face): smoothed outlines keep them as corners.
     parent : (str, tuple of int) or None
         For a subset layout: the parent layout's name and, for each of this
         layout's points, its index in the parent.
@@ -69,6 +72,7 @@ class Layout:
     regions: dict = field(default_factory=dict)
     masks: dict = field(default_factory=dict)
     not_face: tuple[int, ...] = ()
+    corners: tuple[int, ...] = ()
     parent: tuple[str, tuple[int, ...]] | None = None
     description: str = ""
 
@@ -104,6 +108,7 @@ class Layout:
                 if len(outline) < 3:
                     raise ValueError(f"layout {self.name}: mask {name!r} has an outline of fewer than 3 points")
         in_range(self.not_face, "not_face")
+        in_range(self.corners, "corners")
         for name, idx in self.regions.items():
             in_range(idx, f"region {name!r}")
         if self.parent is not None and len(self.parent[1]) != n:
@@ -168,7 +173,7 @@ class Layout:
              "lines": [{"closed": ln.closed, "points": list(ln.indices)} for ln in self.lines],
              "mirror_pairs": [list(p) for p in self.mirror_pairs], "regions": self.regions,
              "masks": {k: [list(o) for o in v] for k, v in self.masks.items()},
-             "not_face": list(self.not_face)}
+             "not_face": list(self.not_face), "corners": list(self.corners)}
         if self.parent is not None:
             d["parent"], d["parent_points"] = self.parent[0], list(self.parent[1])
         return d
@@ -185,6 +190,7 @@ class Layout:
                    regions={str(k): [int(i) for i in v] for k, v in d.get("regions", {}).items()},
                    masks={str(k): tuple(tuple(int(i) for i in o) for o in v) for k, v in d.get("masks", {}).items()},
                    not_face=tuple(int(i) for i in d.get("not_face", ())),
+                   corners=tuple(int(i) for i in d.get("corners", ())),
                    parent=parent, description=str(d.get("description", "")))
 
 

@@ -39,39 +39,143 @@ def smooth_outline(points: np.ndarray, samples: int = SAMPLES_PER_SEGMENT) -> np
     k = len(p)
     if k < 3:
         return p
+    t = np.linspace(0, 1, samples, endpoint=False)[:, None]
+    return np.vstack([_segment(p[i - 1], p[i], p[(i + 1) % k], p[(i + 2) % k], t) for i in range(k)])
+
+
+#: A point where an outline turns by more than this (degrees) is a corner: the smoothed curve keeps it.
+CORNER_DEGREES = 60.0
+
+
+def _chains(points: np.ndarray, outline: Sequence[int], shared: set, corners=()) -> list[tuple[int, ...]]:
+    """``outline`` (a closed list of point indices) cut into open chains at its corners (the ``corners``
+    given, and turns over :data:`CORNER_DEGREES`) and wherever it starts or stops running along another
+    outline (``shared``: unordered pairs of neighbouring indices)."""
+    corners = set(int(c) for c in corners)
+    idx = [int(i) for i in outline]
+    k = len(idx)
+    p = np.asarray(points, np.float64)[idx]
+    cuts = set()
+    for j in range(k):
+        a, b = p[j] - p[j - 1], p[(j + 1) % k] - p[j]
+        na, nb = np.hypot(*a), np.hypot(*b)
+        if na > 1e-9 and nb > 1e-9:
+            turn = np.degrees(np.arccos(np.clip(a @ b / (na * nb), -1.0, 1.0)))
+            if turn > CORNER_DEGREES:
+                cuts.add(j)
+        if idx[j] in corners:
+            cuts.add(j)
+        before = frozenset((idx[j - 1], idx[j])) in shared
+        after = frozenset((idx[j], idx[(j + 1) % k])) in shared
+        if before != after:
+            cuts.add(j)
+    if not cuts:
+        return [tuple(idx + idx[:1])]
+    start = min(cuts)
+    order = [(start + t) % k for t in range(k + 1)]
+    chains, current = [], [idx[order[0]]]
+    for j in order[1:]:
+        current.append(idx[j])
+        if j in cuts:
+            chains.append(tuple(current))
+            current = [idx[j]]
+    return chains
+
+
+def _smooth_chain(points: np.ndarray, chain: tuple[int, ...], samples: int) -> np.ndarray:
+    """A centripetal Catmull-Rom curve through the chain's points, its ends continued straight (mirrored
+    neighbours), so the curve depends on the chain alone: every outline that shares it gets it exactly."""
+    p = np.asarray(points, np.float64)[list(chain)]
+    if chain[0] == chain[-1] and len(chain) > 3:  # a whole closed outline without corners
+        return smooth_outline(p[:-1], samples)
+    if len(p) < 3:
+        return p
+    ext = np.vstack([2 * p[0] - p[1], p, 2 * p[-1] - p[-2]])
+    curve = _catmull_rom(ext, samples)
+    return np.vstack([curve, p[-1:]])
+
+
+def _catmull_rom(p: np.ndarray, samples: int) -> np.ndarray:
+    """Centripetal Catmull-Rom through ``p[1:-1]`` (``p[0]`` and ``p[-1]`` steer the ends), ``samples`` a segment."""
     out = []
     t = np.linspace(0, 1, samples, endpoint=False)[:, None]
-    for i in range(k):
-        p0, p1, p2, p3 = p[i - 1], p[i], p[(i + 1) % k], p[(i + 2) % k]
-        # Centripetal parameterisation (alpha = 0.5), Barry-Goldman form.
-        t0 = 0.0
-        t1 = t0 + max(np.hypot(*(p1 - p0)), 1e-9) ** 0.5
-        t2 = t1 + max(np.hypot(*(p2 - p1)), 1e-9) ** 0.5
-        t3 = t2 + max(np.hypot(*(p3 - p2)), 1e-9) ** 0.5
-        u = t1 + t * (t2 - t1)
-        a1 = (t1 - u) / (t1 - t0) * p0 + (u - t0) / (t1 - t0) * p1
-        a2 = (t2 - u) / (t2 - t1) * p1 + (u - t1) / (t2 - t1) * p2
-        a3 = (t3 - u) / (t3 - t2) * p2 + (u - t2) / (t3 - t2) * p3
-        b1 = (t2 - u) / (t2 - t0) * a1 + (u - t0) / (t2 - t0) * a2
-        b2 = (t3 - u) / (t3 - t1) * a2 + (u - t1) / (t3 - t1) * a3
-        out.append((t2 - u) / (t2 - t1) * b1 + (u - t1) / (t2 - t1) * b2)
+    for i in range(1, len(p) - 2):
+        out.append(_segment(p[i - 1], p[i], p[i + 1], p[i + 2], t))
     return np.vstack(out)
 
 
+def _segment(p0, p1, p2, p3, t):
+    """One centripetal (alpha = 0.5) Catmull-Rom segment from ``p1`` to ``p2``, Barry-Goldman form."""
+    t0 = 0.0
+    t1 = t0 + max(np.hypot(*(p1 - p0)), 1e-9) ** 0.5
+    t2 = t1 + max(np.hypot(*(p2 - p1)), 1e-9) ** 0.5
+    t3 = t2 + max(np.hypot(*(p3 - p2)), 1e-9) ** 0.5
+    u = t1 + t * (t2 - t1)
+    a1 = (t1 - u) / (t1 - t0) * p0 + (u - t0) / (t1 - t0) * p1
+    a2 = (t2 - u) / (t2 - t1) * p1 + (u - t1) / (t2 - t1) * p2
+    a3 = (t3 - u) / (t3 - t2) * p2 + (u - t2) / (t3 - t2) * p3
+    b1 = (t2 - u) / (t2 - t0) * a1 + (u - t0) / (t2 - t0) * a2
+    b2 = (t3 - u) / (t3 - t1) * a2 + (u - t1) / (t3 - t1) * a3
+    return (t2 - u) / (t2 - t1) * b1 + (u - t1) / (t2 - t1) * b2
+
+
+def smooth_outlines(points: np.ndarray, outlines: Sequence[Sequence[int]],
+                    samples: int = SAMPLES_PER_SEGMENT, corners: Sequence[int] = ()) -> list[np.ndarray]:
+    """Smooth closed curves ``(m, 2)`` through each outline's points that meet where the outlines meet.
+
+    Each outline is cut into chains at its corners (the layout's
+    ``corners``, and turns over :data:`CORNER_DEGREES`) and where it starts or stops sharing points with
+    another outline; every chain is smoothed on its own
+    (:func:`_smooth_chain`), once, so two regions that share a boundary
+    (the jaw between face and neck) get the very same curve along it, and a
+    corner (the neck's base) is not rounded out into the backdrop.
+
+    >>> pts = np.array([[0, 0], [10, 0], [10, 10], [0, 10], [20, 0], [20, 10]], float)
+    >>> left, right = smooth_outlines(pts, [(0, 1, 2, 3), (1, 4, 5, 2)])
+    >>> bool(np.allclose(left.min(axis=0), [0, 0]) and np.allclose(right.max(axis=0), [20, 10]))
+    True
+    """
+    edges: dict = {}
+    for o in outlines:
+        o = [int(i) for i in o]
+        for a, b in zip(o, o[1:] + o[:1]):
+            key = frozenset((a, b))
+            edges[key] = edges.get(key, 0) + 1
+    shared = {e for e, n in edges.items() if n > 1}
+    done: dict = {}
+    curves = []
+    for o in outlines:
+        parts = []
+        for chain in _chains(points, o, shared, corners):
+            key = min(chain, chain[::-1])
+            if key not in done:
+                done[key] = _smooth_chain(points, key, samples)
+            c = done[key] if key == chain else done[key][::-1]
+            closed = chain[0] == chain[-1] and len(chain) > 3
+            parts.append(c if closed else c[:-1])  # an open chain's last point is the next one's first
+        curves.append(np.vstack(parts))
+    return curves
+
+
 def outlines_alpha(points: np.ndarray, outlines: Sequence[Sequence[int]], shape: tuple[int, int], *,
-                   smooth: bool = True, expand: float = 0.0, feather: float = 0.0) -> np.ndarray:
-    """The alpha map ``(h, w)`` of the union of closed ``outlines`` (point-index lists) of ``points``."""
+                   smooth: bool = True, expand: float = 0.0, feather: float = 0.0,
+                   corners: Sequence[int] = ()) -> np.ndarray:
+    """The alpha map ``(h, w)`` of the union of closed ``outlines`` (point-index lists) of ``points``.
+
+    ``smooth``: through smooth curves (:func:`smooth_outlines`), together with
+    the outlines' own polygons, so that no pixel inside a named region's
+    polygon is ever left out (a smooth curve cuts inside a concave stretch).
+    """
     h, w = shape
     pts = np.asarray(points, dtype=np.float64)
     inside = np.zeros((h, w), np.uint8)
-    polys = []
-    for outline in outlines:
-        curve = pts[list(outline)]
-        if smooth:
-            curve = smooth_outline(curve)
-        polys.append(np.rint(curve * 16).astype(np.int32))
+    polys = [pts[list(o)] for o in outlines]
+    if smooth:
+        polys += smooth_outlines(pts, outlines, corners=corners)
+    polys = [np.rint(c * 16).astype(np.int32) for c in polys]
     if polys:
-        cv2.fillPoly(inside, polys, 1, lineType=cv2.LINE_8, shift=4)
+        for poly in polys:  # one at a time: fillPoly's even-odd rule would cut overlaps out of a union
+            cv2.fillPoly(inside, [poly], 1, lineType=cv2.LINE_8, shift=4)
     if expand == 0 and feather <= 0:
         return inside.astype(np.float32)
     # Signed distance to the outline (positive inside), half a pixel from each side's pixel centres.
@@ -94,7 +198,9 @@ def region_alpha(face: Face, regions: Sequence[str] = ("face", "neck", "ears"), 
         shapes.append(tuple(int(i) for i in o))
     if not shapes:
         raise FacetexError("a mask needs at least one region or outline")
-    return outlines_alpha(face.points, shapes, face.size, smooth=smooth, expand=expand, feather=feather)
+    corners = face.layout.corners if face.layout is not None else ()
+    return outlines_alpha(face.points, shapes, face.size, smooth=smooth, expand=expand, feather=feather,
+                          corners=corners)
 
 
 def mask(face: Face, regions: Sequence[str] = ("face", "neck", "ears"), *, fill="white",
