@@ -154,13 +154,19 @@ def cmd_transform(args) -> int:
         if not sep or not covariate:
             raise FacetexError(f"--along wants COVARIATE=AMOUNT (e.g. face_age=+15), not {args.along!r}")
         subject = read_face(args.subject, layout=args.layout)
-        inputs = [Path(args.subject), Path(args.model)]
-        src, dst = _direction_pair(args.model, covariate, check_amount("along", amount), args.along_mode)
-    else:
-        if not (args.source and args.destination):
-            raise FacetexError("transform needs --from SRC and --to DST (two prototypes), or --model and --along")
-        subject, src, dst = (read_face(p, layout=args.layout) for p in (args.subject, args.source, args.destination))
-        inputs = [Path(args.subject), Path(args.source), Path(args.destination)]
+        model = _model(args.model)
+        _output_paths(args.output, [Path(args.subject), Path(args.model)])
+        t0 = time.perf_counter()
+        result = model.transform(subject, covariate, check_amount("along", amount, 1e6), mode=args.along_mode,
+                                 shape=args.shape, colour=args.colour, texture=args.texture, texture_options=topt,
+                                 warp_options=wopt, region=args.region, allow_outside=args.allow_outside_model)
+        write_face(args.output, result)
+        _report(args, f"wrote {args.output} (+ .tem) in {time.perf_counter() - t0:.2f} s")
+        return 0
+    if not (args.source and args.destination):
+        raise FacetexError("transform needs --from SRC and --to DST (two prototypes), or --model and --along")
+    subject, src, dst = (read_face(p, layout=args.layout) for p in (args.subject, args.source, args.destination))
+    inputs = [Path(args.subject), Path(args.source), Path(args.destination)]
     out_img, out_tem = _output_paths(args.output, inputs)
     t0 = time.perf_counter()
     result = transform(subject, src, dst, shape=args.shape, colour=args.colour, texture=args.texture,
@@ -170,27 +176,24 @@ def cmd_transform(args) -> int:
     return 0
 
 
-def _direction_pair(path, covariate: str, amount: float, mode: str):
-    """A model direction's rendered source and destination (:meth:`FaceModel.direction_pair`), made once
-    per process for the same model file and step: a job's transform items all share them."""
+def _model(path):
+    """The face model in ``path``, loaded once per process for the same file: a job's transform items all
+    share it."""
+    from .model import FaceModel
+
     p = Path(path)
     try:
         st = p.stat()
     except OSError:  # FaceModel.load says what is wrong, naming the file
-        from .model import FaceModel
-
-        return FaceModel.load(p).direction_pair(covariate, amount, mode)
-    return _direction_pair_cached(str(p.resolve()), st.st_size, st.st_mtime_ns, covariate, amount, mode)
+        return FaceModel.load(p)
+    return _model_cached(str(p.resolve()), st.st_size, st.st_mtime_ns)
 
 
-@functools.lru_cache(maxsize=4)
-def _direction_pair_cached(path: str, size: int, mtime_ns: int, covariate: str, amount: float, mode: str):
+@functools.lru_cache(maxsize=2)
+def _model_cached(path: str, size: int, mtime_ns: int):
     from .model import FaceModel
 
-    pair = FaceModel.load(path).direction_pair(covariate, amount, mode)
-    for face in pair:
-        face.image.setflags(write=False)  # shared by every item that uses it
-    return pair
+    return FaceModel.load(path)
 
 
 def cmd_texture_plot(args) -> int:
@@ -683,6 +686,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--along-mode", choices=["perceived", "physical"], default="perceived",
                    help="with --model: 'perceived' (default) moves until the model's predictor sees AMOUNT; "
                         "'physical' by the average difference between faces AMOUNT apart")
+    p.add_argument("--allow-outside-model", action="store_true",
+                   help="with --model: transform a face that lies far outside the model's faces anyway")
     p.add_argument("--shape", type=float, default=1.0, metavar="A", help="shape amount (default 1)")
     p.add_argument("--colour", "--color", type=float, default=1.0, metavar="B", help="colour amount (default 1)")
     p.add_argument("--texture", type=float, default=1.0, metavar="C",

@@ -19,7 +19,6 @@ import numpy as np
 from .face import Face
 from .layout import Layout
 from .options import TextureOptions, WarpOptions, check_amount
-from .warp import Mesh, densify, remap
 
 
 def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
@@ -65,52 +64,49 @@ def symmetric_shape(points: np.ndarray, layout: Layout) -> np.ndarray:
 
 
 def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: bool = False,
-               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None) -> Face:
+               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None,
+               region: str = "head", regions: bool = True) -> Face:
     """Make ``face`` symmetric in shape and/or colour.
 
     Parameters
     ----------
     face : Face
-        Needs a layout with mirror pairs.
+        Needs a layout with mirror pairs. Points are ``(x, y)`` pixels.
     shape, colour : float
         How far to move towards the symmetric version: 1 = symmetric,
         0 = unchanged, -1 = anti-symmetric (asymmetry doubled).
     texture : bool
         Restore the fine texture that averaging with the mirror image blurs
-        (eq. 8 against the mean of both images' smoothed magnitudes).
+        (the subbands rescaled towards the mean of both images' smoothed
+        magnitudes, as far as ``colour`` goes).
+    region : {"head", "all"}
+        ``"head"`` (default): only the head is symmetrised and the rest of
+        the photograph (clothes, backdrop) stays the face's own, pixel for
+        pixel, as in a transform; ``"all"``: the whole image is blended with
+        its mirror image (doubled edges in the clothes and backdrop).
+    regions : bool
+        As for :func:`facetex.transform.transform`: beyond the face proper,
+        skin is averaged with the mirror image's skin and hair with its hair
+        (their colours, not their outlines), the backdrop not at all.
 
     Returns
     -------
     Face
         At ``shape = 1`` the template is exactly symmetric under the layout's
         pairs; at ``shape = colour = 1`` so is the image inside the face.
+
+    The face and its mirror image are the two ends of a transform
+    (:func:`facetex.transform.transform_into`): the new shape is the exactly
+    symmetric one moved ``shape`` of the way, the colour ``colour / 2`` of
+    the way from the face to its mirror image.
     """
-    from .texture import SigmaSum, carried_magnitudes, face_mask, match_texture
-    from .wavelet import default_levels
+    from .transform import transform_into
 
     layout = face.require_layout("symmetrise")
     shape, colour = check_amount("shape", shape), check_amount("colour", colour)
-    k = (warp_options or WarpOptions()).densify
     x = face.points
     new = x + shape * (symmetric_shape(x, layout) - x)
-    lines = face.template.lines
-    img = face.pixels()
-    mesh = Mesh(densify(new, lines, k), face.size)
-    maps = mesh.maps(mesh.source_vertices(densify(x, lines, k)))
-    out = remap(img, *maps)
-    if colour != 0:
-        flipped = np.ascontiguousarray(img[:, ::-1])
-        maps_other = mesh.maps(mesh.source_vertices(densify(mirror_points(x, face.size[1], layout), lines, k)))
-        other = remap(flipped, *maps_other)
-        blend = out + np.float32(colour / 2) * (other - out)
-        if texture:
-            topt = texture_options or TextureOptions()
-            levels = default_levels(face.size)
-            sigma = SigmaSum()
-            for im, m in ((img, maps), (flipped, maps_other)):
-                sigma.add(carried_magnitudes(im[:, :, :3], *m, channels=topt.channels, levels=levels))
-            template = face.template.with_points(new)
-            m = face_mask(template, face.size, layout) if topt.mask == "face" else None
-            blend = match_texture(blend, sigma.mean(), mask=m, channels=topt.channels, passes=topt.passes)
-        out = blend
-    return face.evolve(face.template.with_points(new), out)
+    mirrored = mirror(face)
+    return transform_into(face, face, mirrored, new, colour=colour / 2, texture=colour / 2 if texture else 0.0,
+                          texture_options=texture_options, warp_options=warp_options, region=region,
+                          regions=regions)

@@ -32,6 +32,7 @@ import numpy as np
 from . import alignment
 from .errors import FacetexError
 from .face import Face, downscale, scale_points
+from .layout import face_scale
 from .pca import PCAAccumulator, PCAModel
 
 FRAME = 448
@@ -44,7 +45,11 @@ COLOUR_GRID = 56
 CELL_INSIDE = 0.99
 TEXTURE_INSIDE = 0.8
 LEVELS = 4
-RIDGE_PENALTIES = np.logspace(-3, 3, 25)  # the age (covariate) predictors' ridge penalties, chosen by inner CV
+RIDGE_PENALTIES = np.logspace(-3, 3, 25)
+#: A subject further than this many SD from the model's faces on one of a part's first components is
+#: outside what the model describes (see :meth:`FaceModel.check_subject`).
+OUTSIDE_SD = 5.0
+OUTSIDE_COMPONENTS = 5  # the age (covariate) predictors' ridge penalties, chosen by inner CV
 PARTS = ("shape", "colour", "texture")
 FORMAT = "facetex-model-2"  # 2: texture features are cell means of log sigma
 
@@ -276,6 +281,177 @@ class FaceModel:
                 k = float(np.clip(amount / seen, 0.5, 2.0))
                 destination = self.render({p: k * w for p, w in step.items()})
         return source, destination
+
+    def check_subject(self, subject: Face) -> None:
+        """:class:`FacetexError` if ``subject`` lies outside what the model describes: beyond
+        :data:`OUTSIDE_SD` standard deviations on one of a part's first :data:`OUTSIDE_COMPONENTS`
+        components (faces of the model's own population, held out, stay within about 3)."""
+        feats = self.frame.features(subject)
+        for part, m in self.parts.items():
+            sd = m.to_sd(m.project(feats[part]))[:OUTSIDE_COMPONENTS]
+            worst = int(np.argmax(np.abs(sd)))
+            if abs(sd[worst]) > OUTSIDE_SD:
+                raise FacetexError(f"the face lies {abs(sd[worst]):.1f} SD from the model's faces on {part} PC"
+                                   f"{worst + 1} (its own faces stay within about 3): the model was built on other "
+                                   "photographs (lighting, camera, colour balance); build one from your own set "
+                                   "(facetex model build), or pass --allow-outside-model", subject.path)
+
+    def transform(self, subject: Face, covariate: str, amount: float, *, mode: str = "perceived",
+                  shape: float = 1.0, colour: float = 1.0, texture: float = 1.0, texture_options=None,
+                  warp_options=None, region: str = "head", allow_outside: bool = False,
+                  calibrate: bool = True, step: dict | None = None) -> Face:
+        """``subject`` moved along the model's ``covariate`` direction by ``amount`` (its units), in shape,
+        colour and texture: the model's own change, applied in the subject's frame at its resolution.
+
+        Parameters
+        ----------
+        subject : Face
+            A face with the model's template layout (points ``(x, y)`` pixels).
+        covariate, amount, mode :
+            The change, as :meth:`along` gives it (``face_age``, ``+10``; ``perceived`` or ``physical``).
+        shape, colour, texture : float
+            How much of each part's change (1 = all of it, 0 = none).
+        texture_options, warp_options, region :
+            As for :func:`facetex.transform.transform` (``texture_options`` gives the mask, channels,
+            passes and scales; the model's texture change is a change of log magnitude, so it is
+            always applied as the relative mode applies a ratio).
+        allow_outside : bool
+            Transform a face :meth:`check_subject` refuses (far outside the model's faces) anyway.
+        calibrate : bool
+            In ``perceived`` mode, scale the step once so that the model's predictor reads ``amount``
+            on this subject: measured on a copy of the subject at the model's own resolution, where
+            the change is quick to make (a transform realises about 0.9 of a step, by subject).
+        step : dict, optional
+            The part weights to move by, as :meth:`step` gives them (then ``covariate``, ``amount``,
+            ``mode`` and ``calibrate`` are not used): the same change for several transforms.
+
+        Returns
+        -------
+        Face
+            Same size as ``subject``.
+
+        How: the shape change (the shape model's instance minus its mean) becomes the new shape by
+        eq. 4, fitted to the subject as a prototype pair's difference is. The colour change (CIE Lab,
+        :meth:`ModelFrame.colour_field`) and the texture change (log smoothed magnitude per subband,
+        :meth:`ModelFrame.texture_fields`) are smooth fields over the model's mean shape; they are
+        warped into the subject's new shape and added there, the texture change at the subject's own
+        pyramid levels (each read at the model's level of the same physical scale, between its levels
+        by interpolation, beyond them held). Both are zero beyond the face the model describes, so
+        the backdrop, hair and clothes keep the subject's own colour. (Rendering the model's faces at
+        its own resolution and transforming by their difference, as earlier versions did, printed its
+        low-resolution texture at the wrong scale: ripples across cheeks and brows.)
+        """
+        from .face import check_compatible
+        from .options import TextureOptions, check_amount
+
+        n = len(self.frame.shape)
+        if subject.template.n_points != n:
+            raise FacetexError(f"template has {subject.template.n_points} points; the model was built on {n}",
+                               subject.path)
+        check_compatible([subject])
+        shape, colour, texture = (check_amount(k, v) for k, v in (("shape", shape), ("colour", colour),
+                                                                   ("texture", texture)))
+        topt = texture_options or TextureOptions()
+        if not allow_outside:
+            self.check_subject(subject)
+        if step is None:
+            step = self.step(subject, covariate, amount, mode, calibrate=calibrate, shape=shape, colour=colour,
+                             texture=texture, texture_options=topt, warp_options=warp_options, region=region)
+        return self._along(subject, step, shape, colour, texture, topt, warp_options, region)
+
+    def step(self, subject: Face, covariate: str, amount: float, mode: str = "perceived", *, calibrate: bool = True,
+             shape: float = 1.0, colour: float = 1.0, texture: float = 1.0, texture_options=None,
+             warp_options=None, region: str = "head") -> dict[str, np.ndarray]:
+        """The part weights (relative to the mean) :meth:`transform` moves ``subject`` by: :meth:`along`,
+        and in ``perceived`` mode with ``calibrate``, scaled so that the model's predictor reads ``amount``
+        on the subject transformed at the model's own resolution (by at most a factor of 2)."""
+        from .options import TextureOptions, check_amount
+
+        amount = check_amount("along", amount, 1e6)
+        step = self.along(covariate, amount, mode)
+        if calibrate and mode == "perceived" and amount != 0:
+            topt = texture_options or TextureOptions()
+            small = downscale(subject.loaded(), max(self.frame.size))
+            seen = self.measure(covariate, self._along(small, step, shape, colour, texture, topt, warp_options,
+                                                       region)) - self.measure(covariate, small)
+            if seen * amount > 0:
+                k = float(np.clip(amount / seen, 0.5, 2.0))
+                step = {p: k * w for p, w in step.items()}
+        return step
+
+    def _along(self, subject: Face, step: dict, shape: float, colour: float, texture: float, topt,
+               warp_options, region: str) -> Face:
+        """:meth:`transform` by the part weights ``step`` (relative to the mean)."""
+        import cv2
+
+        from . import regions as rg
+        from .texture import EPS, face_mask, match_texture
+        from .transform import HeadFrame, transformed_shape
+
+        xs = subject.points
+        new = xs
+        if "shape" in self.parts and shape != 0:
+            m = self.parts["shape"]
+            mean = m.mean.reshape(-1, 2)
+            new = transformed_shape(xs, mean, m.instance(step["shape"]).reshape(-1, 2), shape)
+        frame = HeadFrame(subject, new, region, warp_options)
+        c_s, maps_s = frame.warp(subject, True)
+        out = c_s
+        want_colour = "colour" in self.parts and colour != 0
+        want_texture = "texture" in self.parts and texture != 0
+        if want_colour or want_texture:
+            self.frame._prepare(self.frame.layout_object() or subject.layout)
+            # Every pixel of the box, in the model's frame; the fields are smooth, so they are carried at a
+            # reduced scale (as regions are) and interpolated back.
+            maps_f = frame.maps(self.frame.shape)
+            scale = rg.region_scale(frame.local_points, subject.layout)
+            reduced = rg.reduced_maps(*maps_f, scale, self.frame.size, 1.0)
+            fh, fw = frame.shape
+        if want_colour:
+            m = self.parts["colour"]
+            lab_change = self.frame.colour_field((m.instance(step["colour"]) - m.mean).astype(np.float32))
+            moved = cv2.resize(rg.warp_reduced(lab_change, reduced), (fw, fh), interpolation=cv2.INTER_LINEAR)
+            lab = cv2.cvtColor(np.clip(c_s, 0, 1), cv2.COLOR_RGB2Lab)
+            lab += np.float32(colour) * moved
+            out = cv2.cvtColor(lab, cv2.COLOR_Lab2RGB)
+            out += c_s - np.clip(c_s, 0, 1)  # what clipping for Lab took away (none for an 8-bit subject)
+        if want_texture:
+            m = self.parts["texture"]
+            shapes = [(a.shape, b.shape) for a, b in self.mean_sigmas]
+            fields = self.frame.texture_fields((m.instance(step["texture"]) - m.mean).astype(np.float32), shapes)
+            h0, w0 = self.frame.size
+            stack = np.dstack([cv2.resize(f, (w0, h0), interpolation=cv2.INTER_LINEAR) for pair in fields
+                               for f in pair])
+            moved = rg.warp_reduced(stack, reduced)  # (h, w, 2 * levels): level-major, x then y
+            ratio = face_scale(frame.local_points, subject.layout) / max(face_scale(self.frame.shape,
+                                                                                      subject.layout), 1e-9)
+            box = frame.texture_box(topt)
+            sigmas = frame.magnitudes([(subject, maps_s, False)], box, topt)
+            own, half = sigmas[0], (sigmas[1] if len(sigmas) > 1 else None)
+            a = np.float32(texture)
+            e = np.float32(EPS)
+
+            def targets(own_sigmas, offset: float):
+                out_t = []
+                for j, pair in enumerate(own_sigmas):
+                    level = np.clip(j + offset - np.log2(ratio), 0, len(fields) - 1)  # the model's level, same scale
+                    lo = int(np.floor(level))
+                    hi, t = min(lo + 1, len(fields) - 1), float(level - lo)
+                    tgt = []
+                    for o, sig in enumerate(pair):
+                        du = (1 - t) * moved[:, :, 2 * lo + o] + t * moved[:, :, 2 * hi + o]
+                        du = cv2.resize(du, sig.shape[::-1], interpolation=cv2.INTER_LINEAR)
+                        tgt.append(np.maximum((sig + e) * np.exp(a * du) - e, 0).astype(sig.dtype))
+                    out_t.append(tuple(tgt))
+                return out_t
+
+            local = frame.box_template(box)
+            mask = face_mask(local, (box[3], box[2]), subject.layout) if topt.mask == "face" else None
+            tex = match_texture(frame.crop(out, box), targets(own, 0.0), mask=mask, channels=topt.channels,
+                                passes=topt.passes, means=True,
+                                half_target=None if half is None else targets(half, 0.5))
+            out = frame.paste(out, tex, box, c_s)
+        return subject.evolve(subject.template.with_points(new), frame.compose(out))
 
     def measure(self, covariate: str, face: Face) -> float:
         """The stored predictor's estimate of ``covariate`` for ``face`` (features measured afresh)."""
@@ -549,7 +725,7 @@ def predict_cv(model: FaceModel, covariate: str, parts: Sequence[str], folds: in
 
     The PCAs are the model's own (fitted on every face), so this is a little
     optimistic next to refitting them inside each fold
-    (``benchmarks/model_age.py`` does that). ``log``: regress log(value) and
+    (``studies/model_age.py`` does that). ``log``: regress log(value) and
     report exp of the predictions (for a positive, skewed covariate such as
     age). Returns r and MAE (or AUC), the mean-prediction MAE and how many
     faces had a value.

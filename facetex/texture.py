@@ -343,7 +343,7 @@ def _mask_at(mask: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
 #: transform read older than asked whichever way it went). Smoothed over 2 px, a null transform (two
 #: halves of one group, there and back) reads +0.8 y older instead of +1.5 y, and rejuvenation
 #: reaches 0.79 of the age difference instead of 0.71, ageing 0.94 (octaves only, read by the ridge
-#: proxy of ``benchmarks/perceived_age.py``). 1, 3 or 4 px did no better.
+#: proxy of ``studies/perceived_age.py``). 1, 3 or 4 px did no better.
 GAIN_SMOOTH = 2.0
 
 
@@ -471,7 +471,7 @@ def match_texture(image: np.ndarray, target: Sigmas, *, mask: np.ndarray | None 
 #: ratios were blurred over 64-128 px, which lost where the prototypes
 #: differ, and the transform delivered 0.72 of the age difference in ageing
 #: and 0.52 in rejuvenation (0.96 and 0.77 at 8 image pixels;
-#: ``benchmarks/perceived_age.py``). A difference is not biased so; for
+#: ``studies/perceived_age.py``). A difference is not biased so; for
 #: ``additive`` 8 px measured closest to the full difference (README).
 RATIO_SMOOTH = 8.0
 
@@ -666,3 +666,4 @@ def texture_profile(prototype, members, channels: str = "luminance",
     members_mean = np.mean(list(track(imap(member, members), len(members), "texture", progress)), axis=0)
     proto = mean_in_mask(smoothed_magnitudes(texture_signal(prototype.pixels(), channels), levels), mask)
     return members_mean, proto
+

@@ -115,99 +115,171 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
         to [0, 1]) and the new template.
     """
     check_compatible([subject, source, destination])
-    shape, colour, texture = (check_amount(n, v) for n, v in (("shape", shape), ("colour", colour),
-                                                                ("texture", texture)))
-    if region not in REGIONS:
-        raise FacetexError(f"unknown transform region {region!r} (use {' or '.join(REGIONS)})")
+    shape = check_amount("shape", shape)
+    new = transformed_shape(subject.points, source.points, destination.points, shape)
+    return transform_into(subject, source, destination, new, colour=colour, texture=texture,
+                          texture_options=texture_options, warp_options=warp_options, region=region,
+                          regions=regions)
+
+
+def transform_into(subject: Face, source: Face, destination: Face, new: np.ndarray, *, colour: float = 1.0,
+                   texture: float = 1.0, texture_options: TextureOptions | None = None,
+                   warp_options: WarpOptions | None = None, region: str = "head", regions: bool = True) -> Face:
+    """:func:`transform` into a given new shape ``new`` ``(n, 2)`` (``(x, y)`` pixels of the subject's image).
+
+    The engine of every verb that moves a face towards or away from others:
+    :func:`transform` (eq. 4 gives the new shape), caricatures
+    (:func:`facetex.morph.caricature`) and :func:`facetex.mirror.symmetrise`
+    (the face and its mirror image as the two prototypes, the exactly
+    symmetric shape as the new one). ``colour`` and ``texture`` are the
+    amounts of ``destination - source``; the other parameters are
+    :func:`transform`'s.
+    """
+    check_compatible([subject, source, destination])
+    colour, texture = (check_amount(n, v) for n, v in (("colour", colour), ("texture", texture)))
     topt = texture_options or TextureOptions()
-    k = (warp_options or WarpOptions()).densify
-    xs = subject.points
-    new = transformed_shape(xs, source.points, destination.points, shape)
-    check_shape_in_image(new, subject.size, subject.path)
-    lines = subject.template.lines
-    size = subject.size
-    # The frame the work is done in: the whole image, or just the head's box (nothing
-    # outside the head mask can change, so it is neither warped nor analysed).
-    x0, y0, (fh, fw) = 0, 0, size
-    alpha = None
-    if region == "head":
-        unit = face_scale(xs, subject.layout)  # the head region's length unit
-        alpha, (x0, y0, fw, fh) = head_alpha(np.vstack([xs, new]), size, HEAD_GROW * unit, HEAD_FEATHER * unit,
-                                             margin=HEAD_MARGIN)
-    offset = np.array([x0, y0], dtype=np.float64)
-    # The whole image's anchors: the box's triangles are exactly those of a whole-image transform.
-    mesh = Mesh(densify(new - offset, lines, k), (fh, fw), anchors=border_anchors(*size) - offset)
-
-    def into_new_shape(job) -> np.ndarray:
-        face, is_subject = job  # by position, not identity: the subject may also be a prototype
-        mapx, mapy = mesh.maps(mesh.source_vertices(densify(face.points, lines, k)))
-        if alpha is not None and is_subject:
-            # The subject's displacement fades out with the head mask: where it is 0 the map
-            # is the identity, inside the head it is the warp itself.
-            gx, gy = np.meshgrid(np.arange(x0, x0 + fw, dtype=np.float32), np.arange(y0, y0 + fh, dtype=np.float32))
-            mapx = gx + alpha * (mapx - gx)
-            mapy = gy + alpha * (mapy - gy)
-        return remap(face.pixels()[:, :, :3], mapx, mapy), (mapx, mapy)
-
+    frame = HeadFrame(subject, new, region, warp_options)
     # Warp only what the amounts use (decoding and warping run in parallel).
     need_p2 = colour != 0 or texture != 0
     need_p1 = colour != 0 or (texture != 0 and topt.uses_source)
     jobs = [(subject, True)] + [(destination, False)] * need_p2 + [(source, False)] * need_p1
-    (c_s, maps_s), *rest = imap(into_new_shape, jobs)
+    (c_s, maps_s), *rest = imap(lambda job: frame.warp(*job), jobs)
     c_p2, maps_p2 = rest.pop(0) if need_p2 else (None, None)
     c_p1, maps_p1 = rest.pop(0) if need_p1 else (None, None)
     out = c_s
     if colour != 0:  # c_s + b (c_p2 - c_p1), in place on one new array
-        if regions and alpha is not None and can_segment(subject.layout):
+        if regions and frame.alpha is not None and can_segment(subject.layout):
             out = colour_change(c_s, c_p1, c_p2, (subject, maps_s), (source, maps_p1), (destination, maps_p2),
-                                new - offset, subject.layout)
+                                frame.local_points, subject.layout)
         else:
             out = np.subtract(c_p2, c_p1)
         out *= np.float32(colour)
         out += c_s
-    template = subject.template.with_points(new)
     if texture != 0:
-        # As many levels as the whole image has, so the texture does not depend on the box; with the face
-        # mask, only the face's own box (phase-aligned, with margin) is analysed: elsewhere nothing changes.
-        levels = default_levels(size)
-        local = template.with_points(new - offset)
-        (bx, by, bw, bh) = (0, 0, fw, fh)
-        if topt.mask == "face":
-            bx, by, bw, bh = face_box(local, subject.layout, (fh, fw), levels)
-        crop = lambda a: None if a is None else a[by:by + bh, bx:bx + bw]  # noqa: E731
-
-        half = topt.scales == "half-octaves"
-        half_levels = default_levels(half_octave_size(size))
-
-        def magnitudes(job):  # each image's own magnitudes, carried into the new shape by its warp
-            face, maps, is_prototype, at_half = job
-            # Analysed on the face's own box (the same for every subject, so a job's prototypes are analysed
-            # once); the new shape's face mask maps into it, and beyond the mask the gain is 1.
-            return carried_magnitudes(face.pixels(), crop(maps[0]), crop(maps[1]), channels=topt.channels,
-                                      levels=half_levels if at_half else levels,
-                                      box=face_box(face.template, face.layout, face.size, levels),
-                                      reuse=is_prototype, half=at_half)
-
         faces = [(subject, maps_s, False), (destination, maps_p2, True)] + \
             [(source, maps_p1, True)] * topt.uses_source
-        inputs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * half
-        sigmas = list(imap(magnitudes, inputs))
+        box = frame.texture_box(topt)
+        sigmas = frame.magnitudes(faces, box, topt)
         roles = lambda s: (s[0], s[2] if len(s) > 2 else None, s[1])  # noqa: E731  (subject, source, destination)
-        tex = transform_texture(crop(out), *roles(sigmas[:len(faces)]), local.with_points(local.points - [bx, by]),
+        n = len(faces)
+        tex = transform_texture(frame.crop(out, box), *roles(sigmas[:n]), frame.box_template(box),
                                 amount=texture, options=topt, layout=subject.layout,
-                                half=roles(sigmas[len(faces):]) if half else None)
-        out = out.copy() if out is c_s else out
-        out[by:by + bh, bx:bx + bw] = tex
-    if alpha is not None:
-        own = subject.pixels()[:, :, :3]
+                                half=roles(sigmas[n:]) if len(sigmas) > n else None)
+        out = frame.paste(out, tex, box, c_s)
+    return subject.evolve(subject.template.with_points(new), frame.compose(out))
+
+
+class HeadFrame:
+    """Where a change of ``subject`` into the shape ``new`` (``(n, 2)``, ``(x, y)`` pixels) is worked out.
+
+    With ``region="head"`` the work is done on the head's box only (nothing
+    outside the head mask :func:`head_alpha` can change, so it is neither
+    warped nor analysed) and the result is blended into the subject's own
+    image by that mask; with ``"all"``, the whole image. One triangulation of
+    the new shape, on the whole image's border anchors (so the box's
+    triangles are exactly those of a whole-image transform), warps every
+    image that takes part.
+    """
+
+    def __init__(self, subject: Face, new: np.ndarray, region: str = "head",
+                 warp_options: WarpOptions | None = None):
+        if region not in REGIONS:
+            raise FacetexError(f"unknown transform region {region!r} (use {' or '.join(REGIONS)})")
+        self.subject = subject
+        self.new = np.asarray(new, np.float64)
+        check_shape_in_image(self.new, subject.size, subject.path)
+        self.k = (warp_options or WarpOptions()).densify
+        self.lines = subject.template.lines
+        size = subject.size
+        x0, y0, (fh, fw) = 0, 0, size
+        self.alpha = None
+        if region == "head":
+            xs = subject.points
+            unit = face_scale(xs, subject.layout)  # the head region's length unit
+            self.alpha, (x0, y0, fw, fh) = head_alpha(np.vstack([xs, self.new]), size, HEAD_GROW * unit,
+                                                      HEAD_FEATHER * unit, margin=HEAD_MARGIN)
+        self.x0, self.y0, self.shape = x0, y0, (fh, fw)
+        self.offset = np.array([x0, y0], dtype=np.float64)
+        self.local_points = self.new - self.offset
+        self.mesh = Mesh(densify(self.local_points, self.lines, self.k), (fh, fw),
+                         anchors=border_anchors(*size) - self.offset)
+
+    def maps(self, points: np.ndarray, fade: bool = False) -> tuple[np.ndarray, np.ndarray]:
+        """The maps (source ``(x, y)`` pixels of each pixel of the box) of the image whose points are
+        ``points`` into the new shape; ``fade``: the subject's, whose displacement fades out with the head
+        mask (the identity where it is 0)."""
+        mapx, mapy = self.mesh.maps(self.mesh.source_vertices(densify(points, self.lines, self.k)))
+        if fade and self.alpha is not None:
+            fh, fw = self.shape
+            gx, gy = np.meshgrid(np.arange(self.x0, self.x0 + fw, dtype=np.float32),
+                                 np.arange(self.y0, self.y0 + fh, dtype=np.float32))
+            mapx = gx + self.alpha * (mapx - gx)
+            mapy = gy + self.alpha * (mapy - gy)
+        return mapx, mapy
+
+    def warp(self, face: Face, is_subject: bool) -> tuple[np.ndarray, tuple]:
+        """``face`` warped into the new shape (the box), and its maps. ``is_subject`` by position, not
+        identity: the subject may also be one of the faces it is moved towards."""
+        maps = self.maps(face.points, fade=is_subject)
+        return remap(face.pixels()[:, :, :3], *maps), maps
+
+    def texture_box(self, options: TextureOptions) -> tuple[int, int, int, int]:
+        """The part of the box ``(x, y, w, h)`` the texture step works on: with the face mask, the face's own
+        (phase-aligned, with margin) box; elsewhere nothing changes."""
+        fh, fw = self.shape
+        if options.mask != "face":
+            return 0, 0, fw, fh
+        levels = default_levels(self.subject.size)
+        return face_box(self.subject.template.with_points(self.local_points), self.subject.layout, (fh, fw), levels)
+
+    @staticmethod
+    def crop(a: np.ndarray | None, box) -> np.ndarray | None:
+        x, y, w, h = box
+        return None if a is None else a[y:y + h, x:x + w]
+
+    def box_template(self, box):
+        """The new shape in the texture box's pixels."""
+        return self.subject.template.with_points(self.local_points - np.array(box[:2], np.float64))
+
+    def magnitudes(self, faces, box, options: TextureOptions) -> list:
+        """Each face's own smoothed magnitudes carried into the texture box (``faces``: ``(Face, maps,
+        shared)``; a shared face is analysed once for every subject), then the same at half octaves if
+        ``options`` holds them."""
+        levels = default_levels(self.subject.size)
+        half_levels = default_levels(half_octave_size(self.subject.size))
+
+        def one(job):
+            face, maps, shared, at_half = job
+            # Analysed on the face's own box; the new shape's face mask maps into it, and beyond it the gain is 1.
+            return carried_magnitudes(face.pixels(), self.crop(maps[0], box), self.crop(maps[1], box),
+                                      channels=options.channels, levels=half_levels if at_half else levels,
+                                      box=face_box(face.template, face.layout, face.size, levels),
+                                      reuse=shared, half=at_half)
+
+        jobs = [f + (False,) for f in faces] + [f + (True,) for f in faces] * (options.scales == "half-octaves")
+        return list(imap(one, jobs))
+
+    @staticmethod
+    def paste(out: np.ndarray, part: np.ndarray, box, original: np.ndarray) -> np.ndarray:
+        """``out`` with ``part`` in its ``box`` (a copy first if ``out`` is still ``original``)."""
+        x, y, w, h = box
+        out = out.copy() if out is original else out
+        out[y:y + h, x:x + w] = part
+        return out
+
+    def compose(self, out: np.ndarray) -> np.ndarray:
+        """The whole image: ``out`` (the box) blended into the subject's own image by the head mask."""
+        if self.alpha is None:
+            return out
+        own = self.subject.pixels()[:, :, :3]
         whole = own.copy()
-        box = own[y0:y0 + fh, x0:x0 + fw]
+        fh, fw = self.shape
+        box = own[self.y0:self.y0 + fh, self.x0:self.x0 + fw]
         blend = np.subtract(out, box)  # box + alpha (out - box): the subject where alpha is 0
-        blend *= alpha[:, :, None]
+        blend *= self.alpha[:, :, None]
         blend += box
-        whole[y0:y0 + fh, x0:x0 + fw] = blend
-        out = whole
-    return subject.evolve(template, out)
+        whole[self.y0:self.y0 + fh, self.x0:self.x0 + fw] = blend
+        return whole
 
 
 #: Where the face proper ends for the colour step, inter-pupil distances inside the face outline:

@@ -1,6 +1,6 @@
 """Artefacts at the head's edge: what a researcher sees at full size before publishing stimuli unmasked.
 
-    python -m studies.artefacts [--subjects N] [--no-regions] [--model] [--crops DIR]
+    python -m studies.artefacts [--subjects N] [--no-regions] [--crops DIR]
 
 Transforms every London member of the young (<= 22 y) and older (>= 35 y)
 groups by the other group's textured prototype (shape = colour = texture = 1,
@@ -28,10 +28,8 @@ ways, and measures on each output:
   change minus its Gaussian mean over 0.05 IPD): a smooth change of an ear's
   colour is the prototypes' difference, a line along its edge is an artefact.
 
-``--model``: the same, driven by a face model built on the other half of the
-London set (``transform --model M --along face_age=...``), and a test for
-periodic ripples: the largest peak of the change's power spectrum inside the
-face, over the median power at its radius (:func:`ripple_ratio`).
+Model-driven transforms are measured the same way by :mod:`studies.model_along`, with a test for
+ripples (:func:`new_structure`).
 
 ``--crops DIR``: full-size crops (hair edge, ear, neck) of the bald and the
 long-haired face, before and after, for the docs.
@@ -51,7 +49,7 @@ from facetex.layout import face_scale
 from facetex.masks import distance_to_zero
 from facetex.transform import transform
 
-from .common import DATA, faces_of, table, textured_prototypes
+from .common import DATA, table, textured_prototypes
 
 #: Grey levels (of 255) within which a pixel has the backdrop's colour, and the edge limit (per pixel).
 BACKDROP_TOLERANCE = 8
@@ -147,26 +145,51 @@ def measure(subject: Face, output: Face, shape_only: Face) -> dict:
             "streaks": float(np.percentile(narrow[band], 99) / narrow_limit)}
 
 
-def ripple_ratio(subject: Face, output: Face, shape_only: Face) -> float:
-    """The largest peak of the power spectrum of the change (luminance, output against the shape-only
-    result) inside the face proper, over the median power at the same radius: about 3-6 for a change
-    without a pattern, far more for a periodic one (ripples)."""
-    lay, pts = subject.layout, output.points
-    inside = np.zeros(subject.size, np.uint8)
-    cv2.fillPoly(inside, [np.rint(pts[list(o)]).astype(np.int32) for o in lay.masks["face"]], 1)
+def new_structure(subject: Face, output: Face, shape_only: Face, levels=(1, 2), width: float = 8.0) -> float:
+    """How much of a change inside the face is new structure rather than the reference's own, rescaled.
+
+    Parameters
+    ----------
+    subject, output, shape_only : Face
+        The subject, a transform's output and the same transform with colour and texture amounts 0
+        (what the output was changed from, in its shape); the layout's ``face`` mask outlines the face.
+    levels : sequence of int
+        The pyramid levels (subbands of both orientations) measured; 1 and 2 hold 2-8 px detail.
+    width : float
+        Gaussian width (full-resolution pixels) over which a gain counts as smooth.
+
+    Returns
+    -------
+    float
+        ``sum (w_c - g w_r)^2 / sum w_c^2`` inside the face (7 px in from its outline),
+        where ``w_c`` are the change's subbands, ``w_r`` the reference's and ``g`` their local
+        least-squares gain smoothed over ``width``: 0 when the change is the reference's own detail
+        turned up or down (a texture change as eq. 9 makes it), near 1 for detail from elsewhere
+        (ripples, another face's wrinkles).
+    """
+    from facetex import wavelet
+    from facetex.texture import luminance
+
+    reference, output, points = shape_only.image[:, :, :3], output.image[:, :, :3], output.points
+    inside = np.zeros(reference.shape[:2], np.uint8)
+    cv2.fillPoly(inside, [np.rint(points[list(o)]).astype(np.int32) for o in subject.layout.masks["face"]], 1)
+    inside = cv2.erode(inside, np.ones((15, 15), np.uint8))
     x, y, w, h = cv2.boundingRect(inside)
-    d = (np.clip(output.image, 0, 1) - shape_only.image)[y:y + h, x:x + w, :3].mean(axis=2)
-    win = inside[y:y + h, x:x + w].astype(np.float32) * np.outer(np.hanning(h), np.hanning(w)).astype(np.float32)
-    d = (d - (d * win).sum() / win.sum()) * win
-    power = np.abs(np.fft.fftshift(np.fft.fft2(d))) ** 2
-    fy, fx = np.mgrid[0:h, 0:w]
-    r = np.hypot((fx - w // 2) / w, (fy - h // 2) / h)
-    ratio = 0.0
-    for lo in np.arange(0.02, 0.5, 0.01):  # rings of spatial frequency, cycles per pixel
-        ring = (r >= lo) & (r < lo + 0.01)
-        if ring.sum() > 20:
-            ratio = max(ratio, float(power[ring].max() / np.median(power[ring])))
-    return ratio
+    ref = luminance(reference)[y:y + h, x:x + w]
+    change = luminance(np.clip(output, 0, 1))[y:y + h, x:x + w] - ref
+    depth = max(levels) + 1
+    pc, pr = wavelet.build(change, depth), wavelet.build(ref, depth)
+    m = inside[y:y + h, x:x + w].astype(np.float32)
+    num = den = 0.0
+    for k in levels:
+        mk = cv2.resize(m, pc.bands[k][0].shape[::-1], interpolation=cv2.INTER_AREA) > 0.99
+        s = width / 2 ** k
+        for bc, br in zip(pc.bands[k], pr.bands[k]):
+            g = cv2.GaussianBlur(bc * br, (0, 0), s) / np.maximum(cv2.GaussianBlur(br * br, (0, 0), s), 1e-10)
+            r = bc - g * br
+            num += float((r * r)[mk].sum())
+            den += float((bc * bc)[mk].sum())
+    return num / max(den, 1e-12)
 
 
 def run(pairs, subjects, regions: bool = True) -> list[dict]:

@@ -27,22 +27,6 @@ def _need_data() -> Path:
     pytest.skip(msg)
 
 
-def load_benchmark(name: str):
-    """Import ``benchmarks/<name>.py`` as a module (with the benchmarks' own folder on the path meanwhile)."""
-    import importlib.util
-    import sys
-
-    bench = ROOT / "benchmarks"
-    sys.path.insert(0, str(bench))
-    try:
-        spec = importlib.util.spec_from_file_location(name, bench / f"{name}.py")
-        module = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(module)
-        return module
-    finally:
-        sys.path.remove(str(bench))
-
-
 @pytest.fixture(scope="session")
 def london() -> Path:
     """The London set's folder."""

@@ -238,3 +238,55 @@ def test_transform_along_a_model_direction_makes_faces_older(aged_model, london,
         code, _, err = run(capsys, "transform", subject, *argv, "-o", tmp_path / "bad.png")
         assert code == 1 and needle in err and len(err.strip().splitlines()) == 1, (argv, err)
         assert not (tmp_path / "bad.png").exists()
+
+
+@pytest.fixture(scope="module")
+def half_model(london):
+    """A model of one half of the London set (every other face) with ages and sexes; the other half is new."""
+    from facetex.face import read_face
+    from facetex.model import build, read_covariates
+
+    paths = sorted(london.glob("*_03.jpg"))
+    model = build([read_face(p) for p in paths[0::2]])
+    model.covariates, model.levels, _ = read_covariates(london / "london_info.csv", model.names, "face_id")
+    model.fit_direction("face_age")
+    return model, paths[1::2]
+
+
+@pytest.mark.data
+def test_a_model_transform_is_as_clean_as_a_prototype_transform(half_model):
+    """On a face of the other half: no halo, no ripples or smears (the change is the subject's own detail
+    rescaled, not new structure), and the model's predictor reads the asked change. The engine of earlier
+    versions (two faces rendered at the model's resolution) fails the ripple test: the negative control."""
+    from facetex.face import read_face
+    from facetex.transform import transform
+    from studies.artefacts import measure, new_structure
+
+    model, others = half_model
+    s = read_face(others[4], load=True)
+    for amount in (10.0, -10.0):
+        step = model.step(s, "face_age", amount)
+        out = model.transform(s, "face_age", amount, step=step)
+        moved = model.transform(s, "face_age", amount, step=step, colour=0, texture=0)
+        figures = measure(s, out, moved)
+        assert figures["backdrop"] <= 1.5 and figures["over8"] <= 0.03, figures
+        assert new_structure(s, out, moved) < 0.5  # 0.22-0.46 on 16 faces both ways; the old engine 0.55-0.77
+        got = model.measure("face_age", out) - model.measure("face_age", s)
+        assert abs(got - amount) <= 2.0, (amount, got)
+    src, dst = model.direction_pair("face_age", 10.0)
+    old = transform(s, src, dst)
+    assert new_structure(s, old, transform(s, src, dst, colour=0, texture=0)) > 0.55
+
+
+@pytest.mark.data
+def test_a_face_far_outside_the_model_is_refused_with_the_reason(half_model, tmp_path):
+    from facetex.errors import FacetexError
+    from facetex.face import read_face
+
+    model, others = half_model
+    s = read_face(others[0], load=True)
+    negative = s.evolve(image=1.0 - s.pixels())  # a photographic negative: no face the model has seen
+    with pytest.raises(FacetexError, match=r"SD from the model's faces on colour PC\d"):
+        model.transform(negative, "face_age", 10.0)
+    assert model.transform(negative, "face_age", 10.0, allow_outside=True).size == s.size
+    model.check_subject(s)  # a face of the model's own population passes

@@ -1,14 +1,15 @@
-"""The age instruments behind ``benchmarks/perceived_age.py``: an exact shift by the groups' difference reads 1."""
+"""The age instruments behind ``studies/perceived_age.py``: an exact shift by the groups' difference reads 1."""
 
 import numpy as np
 import pytest
 
-from conftest import load_benchmark
 
 
 @pytest.fixture(scope="module")
 def bench():
-    return load_benchmark("perceived_age")
+    import importlib
+
+    return importlib.import_module("studies.perceived_age")
 
 
 def _population(n=60, seed=3):

@@ -1,17 +1,18 @@
-"""The least-squares fit behind ``benchmarks/texture_reach.py``: its gradient and a target it must reach."""
+"""The least-squares fit behind ``studies/texture_reach.py``: its gradient and a target it must reach."""
 
 import cv2
 import numpy as np
 import pytest
 
-from conftest import load_benchmark
 from facetex import wavelet
 from facetex.texture import half_octave, smoothed_magnitudes
 
 
 @pytest.fixture(scope="module")
 def reach():
-    return load_benchmark("texture_reach")
+    import importlib
+
+    return importlib.import_module("studies.texture_reach")
 
 
 def _texture(shape, seed):

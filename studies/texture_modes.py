@@ -1,6 +1,6 @@
 """Measure the texture-transform modes on London faces, side by side.
 
-    python benchmarks/texture_modes.py [--subjects 12]
+    python -m studies.texture_modes [--subjects 12]
 
 Textured prototypes: young (age <= 22) and old (age >= 35). Subjects: faces
 aged 23-34, in neither prototype. Each is aged young -> old with shape = colour
@@ -27,21 +27,18 @@ magnitudes exceed the young prototype's.
 from __future__ import annotations
 
 import argparse
-import sys
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import ages, DATA, table  # noqa: E402
-from facetex.face import read_face  # noqa: E402
-from facetex.options import MODES, TextureOptions  # noqa: E402
-from facetex.prototype import average  # noqa: E402
-from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes  # noqa: E402
-from facetex.transform import transform  # noqa: E402
-from facetex.warp import Mesh  # noqa: E402
+from .common import ages, DATA, table
+from facetex.face import read_face
+from facetex.options import MODES, TextureOptions
+from facetex.prototype import average
+from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes
+from facetex.transform import transform
+from facetex.warp import Mesh
 
 
 def carried(base, face):

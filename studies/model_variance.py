@@ -1,6 +1,6 @@
 """How much of each part's variation the statistical face model captures, on faces it has not seen.
 
-    python benchmarks/model_variance.py
+    python -m studies.model_variance
 
 All 102 London faces. Prints, per part (shape, colour, texture): the
 components needed for 90 / 95 / 98 % of the variance and the first three
@@ -14,19 +14,16 @@ training mean (1.0: the model explains nothing of a new face).
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import DATA, table  # noqa: E402
+from .common import DATA, table
 
-from facetex.face import read_face  # noqa: E402
-from facetex.model import PARTS, ModelFrame  # noqa: E402
-from facetex.parallel import imap  # noqa: E402
-from facetex.pca import PCAModel  # noqa: E402
+from facetex.face import read_face
+from facetex.model import PARTS, ModelFrame
+from facetex.parallel import imap
+from facetex.pca import PCAModel
 
 MODES = (1, 5, 10, 20, 40, 60, 80)
 

@@ -1,6 +1,6 @@
 """Cross-validated age prediction from the statistical face model's parts (the issue's protocol).
 
-    python benchmarks/model_age.py [--repeats 20]
+    python -m studies.model_age [--repeats 20]
 
 Features of the 100 aged London faces (:mod:`facetex.model`: shape, Lab
 colour, log smoothed-magnitude texture in the mean-shape frame); inside each
@@ -23,20 +23,17 @@ import warnings
 warnings.filterwarnings("ignore", category=FutureWarning)  # scikit-learn API notices
 
 import argparse
-import sys
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import DATA, ages, table  # noqa: E402
-from instruments import ModelAgeProxy  # noqa: E402
+from .common import DATA, ages, table
+from .instruments import ModelAgeProxy
 
-from facetex.face import read_face  # noqa: E402
-from facetex.model import PARTS, ModelFrame  # noqa: E402
-from facetex.parallel import imap  # noqa: E402
-from facetex.pca import PCAModel  # noqa: E402
+from facetex.face import read_face
+from facetex.model import PARTS, ModelFrame
+from facetex.parallel import imap
+from facetex.pca import PCAModel
 
 
 def cv(feats: list[dict], y: np.ndarray, parts, repeats: int, classify: bool = False, log: bool = False):

@@ -194,7 +194,7 @@ def age_feature_blocks(frame: Frame) -> list[tuple[str, slice]]:
 
 class ModelAgeProxy(_CrossValidated):
     """The statistical face model's cross-validated age predictor (:mod:`facetex.model`, as
-    ``benchmarks/model_age.py`` measures it): per fold, each part's PCA (99 % of its variance) is fitted
+    ``studies/model_age.py`` measures it): per fold, each part's PCA (99 % of its variance) is fitted
     on the training faces and scaled to unit total variance, and a ridge regression predicts log age
     (``log=False``: age itself). ``features``: one dict of part features per real face."""
 

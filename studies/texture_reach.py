@@ -1,6 +1,6 @@
 """How much of a relative texture target each way of realising it delivers, in the age model's own frame.
 
-    python benchmarks/texture_reach.py [--subjects N] [--iterations K] [--scale F]
+    python -m studies.texture_reach [--subjects N] [--iterations K] [--scale F]
 
 The texture step of a transform sets log-magnitude targets and then has to
 find an image whose smoothed magnitudes meet them. This benchmark separates
@@ -37,28 +37,24 @@ at the transform's scales a reader at another scale sees.
 from __future__ import annotations
 
 import argparse
-import sys
 import time
-from pathlib import Path
 
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import DATA, ages, table  # noqa: E402
-from instruments import ModelAgeProxy, mean_features  # noqa: E402
+from .common import DATA, ages, table
+from .instruments import ModelAgeProxy, mean_features
 
-from facetex import wavelet  # noqa: E402
-from facetex.face import Face, read_face  # noqa: E402
-from facetex.model import LEVELS, ModelFrame  # noqa: E402
-from facetex.parallel import imap  # noqa: E402
-from facetex.prototype import average  # noqa: E402
-from facetex.template import Template  # noqa: E402
-from facetex.texture import (EPS, HALF_OCTAVE, RATIO_SMOOTH, half_octave, half_octave_size, luminance,  # noqa: E402
+from facetex import wavelet
+from facetex.face import Face, read_face
+from facetex.model import LEVELS, ModelFrame
+from facetex.parallel import imap
+from facetex.prototype import average
+from facetex.template import Template
+from facetex.texture import (EPS, HALF_OCTAVE, RATIO_SMOOTH, half_octave, half_octave_size, luminance,
                              match_texture, shift_target, smoothed_magnitudes)
-from facetex.wavelet import default_levels  # noqa: E402
+from facetex.wavelet import default_levels
 
 #: Smoothing of |w| near zero in the fit (its gradient is undefined there).
 DELTA = 1e-4

@@ -1,6 +1,6 @@
 """Perceived age and identity of transforms, for every texture option (the figures behind the defaults).
 
-    python benchmarks/perceived_age.py [--setting NAME ...] [--subjects N] [--null] [--blocks]
+    python -m studies.perceived_age [--setting NAME ...] [--subjects N] [--null] [--blocks]
         [--constant RATIO_SMOOTH=4 ...]
 
 Textured prototypes of the London faces aged <= 22 and >= 35 (full
@@ -11,7 +11,7 @@ output with the fold model that did not see the subject:
 
 - *model*: the statistical face model's age predictor (:mod:`facetex.model`
   features: shape, Lab colour, log smoothed-magnitude texture; PCA + ridge on
-  log age, as ``benchmarks/model_age.py`` measures it);
+  log age, as ``studies/model_age.py`` measures it);
 - *proxy*: a ridge regression from log smoothed magnitudes on a grid, Lab
   colour and the shape-free luminance pattern, in a 448 px mean-shape frame.
 
@@ -42,23 +42,20 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from common import DATA, ages, table  # noqa: E402
-from instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_feature_blocks,  # noqa: E402
+from .common import DATA, ages, table
+from .instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_feature_blocks,
                          age_features, identity_features, mean_features)
 
-from facetex.face import Face, read_face  # noqa: E402
-from facetex.model import ModelFrame  # noqa: E402
-from facetex.options import TextureOptions  # noqa: E402
-from facetex.parallel import imap  # noqa: E402
-from facetex.prototype import average  # noqa: E402
-from facetex.transform import transform  # noqa: E402
+from facetex.face import Face, read_face
+from facetex.model import ModelFrame
+from facetex.options import TextureOptions
+from facetex.parallel import imap
+from facetex.prototype import average
+from facetex.transform import transform
 
 SETTINGS = {
     "untextured prototypes, shape + colour": dict(plain=True, texture=0),
