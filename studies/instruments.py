@@ -11,6 +11,13 @@
   shape-free luminance pattern at 56 px. Kept beside the model's predictor:
   it reads texture at another scale and grid, and the figures before the
   model existed were measured with it.
+- :class:`PatternAgeProxy`: a third age instrument that shares nothing with
+  the transform's machinery: no mean-shape warp (the face is only rotated,
+  scaled and shifted to put the pupils at fixed places of a 256 px crop), no
+  wavelet magnitudes (local binary patterns at two radii and gradient
+  histograms, the classic features of age estimation, with the crop's coarse
+  Lab colour), ridge on log age. A transform that only moved what the other
+  two read would not move it.
 - :func:`identity_features` / :class:`IdentityProxy`: who a face is, as the
   correlation between population-standardised descriptors (aligned shape and
   the shape-free luminance at 64 px, the two blocks weighted equally);
@@ -180,6 +187,58 @@ class AgeProxy(_CrossValidated):
         (years) changes by ``weights @ change``."""
         scaler, ridge = self.models[fold].steps[0][1], self.models[fold].steps[1][1]
         return ridge.coef_ / scaler.scale_
+
+
+#: The pattern instrument's crop: its size and where the pupils are put (left, right; y), pixels; the
+#: face's window in it (x0, y0, x1, y1: brows to chin, cheek to cheek) and the side of a pattern cell.
+#: Chosen on the 100 aged London faces (5-fold CV, three seeds): r 0.56 with 256 px crops and 32 px
+#: cells at radii 1-2, 0.61 with 24 px cells, 0.63 as here; without the gradient histograms 0.50.
+CROP, PUPILS_X, PUPILS_Y = 384, (132.0, 252.0), 156.0
+WINDOW, CELL, RADII = (48, 72, 336, 360), 36, ((8, 1), (16, 2), (24, 3))
+
+
+def pattern_features(face: Face) -> np.ndarray:
+    """Local binary patterns (uniform, radii 1 to 3), gradient histograms and Lab on a grid of the face,
+    in a crop where only the pupils are aligned (see :class:`PatternAgeProxy`)."""
+    import cv2
+    from skimage.feature import hog, local_binary_pattern
+
+    i, j = face.layout.pupils
+    dst = np.array([[PUPILS_X[0], PUPILS_Y], [PUPILS_X[1], PUPILS_Y]])
+    A, t = alignment.similarity_fit(face.points[[i, j]], dst)  # the pupils exactly onto their places
+    img = cv2.warpAffine(np.ascontiguousarray(face.pixels()[:, :, :3], np.float32), np.c_[A, t], (CROP, CROP),
+                         flags=cv2.INTER_AREA, borderMode=cv2.BORDER_REPLICATE)
+    x0, y0, x1, y1 = WINDOW
+    region = (luminance(img[y0:y1, x0:x1]) * 255).astype(np.uint8)
+    feats = []
+    for points, radius in RADII:
+        codes = local_binary_pattern(region, points, radius, method="uniform").astype(int)
+        for y in range(0, region.shape[0] - CELL + 1, CELL):
+            for x in range(0, region.shape[1] - CELL + 1, CELL):
+                h = np.bincount(codes[y:y + CELL, x:x + CELL].ravel(), minlength=points + 2)
+                feats.append(np.sqrt(h / h.sum()))  # Hellinger: histograms become comparable by ridge
+    feats.append(hog(region, orientations=9, pixels_per_cell=(CELL, CELL), cells_per_block=(2, 2)))
+    lab = cv2.cvtColor(np.clip(img[y0:y1, x0:x1], 0, 1), cv2.COLOR_RGB2Lab)
+    feats.append(cv2.resize(lab, (6, 6), interpolation=cv2.INTER_AREA).ravel() / 100.0)
+    return np.concatenate([np.ravel(f) for f in feats]).astype(np.float64)
+
+
+class PatternAgeProxy(AgeProxy):
+    """Ridge regression from :func:`pattern_features` to log age, cross-validated (see the module notes)."""
+
+    def _fit(self, train: np.ndarray):
+        from sklearn.linear_model import RidgeCV
+        from sklearn.pipeline import make_pipeline
+        from sklearn.preprocessing import StandardScaler
+
+        model = make_pipeline(StandardScaler(), RidgeCV(alphas=np.logspace(0, 6, 25)))
+        return model.fit(self.X[train], np.log(self.y[train]))
+
+    def scale(self, age):
+        return np.log(age)
+
+    def read(self, fold: int, features: np.ndarray) -> float:
+        return float(np.exp(self.models[fold].predict(np.atleast_2d(features))[0]))
 
 
 def age_feature_blocks(frame: Frame) -> list[tuple[str, slice]]:

@@ -47,8 +47,8 @@ import numpy as np
 
 
 from .common import DATA, ages, table
-from .instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, age_feature_blocks,
-                         age_features, identity_features, mean_features)
+from .instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, PatternAgeProxy, age_feature_blocks,
+                         age_features, identity_features, mean_features, pattern_features)
 
 from facetex.face import Face, read_face
 from facetex.model import ModelFrame
@@ -125,9 +125,11 @@ def readers(faces, ids, a, young, old, frame: Frame) -> list[Reader]:
     mframe.features(faces[0])  # prepared once, before the threads share it
     mfeats = list(imap(mframe.features, faces))
     pfeats = list(imap(lambda f: age_features(frame, f), faces))
+    tfeats = list(imap(pattern_features, faces))
+    mean = lambda x: np.mean(x, axis=0)  # noqa: E731
     return [Reader("model", mframe.features, ModelAgeProxy(mfeats, y), mean_features, mfeats, young, old, mframe),
-            Reader("proxy", lambda f: age_features(frame, f), AgeProxy(np.stack(pfeats), y),
-                   lambda x: np.mean(x, axis=0), pfeats, young, old)]
+            Reader("proxy", lambda f: age_features(frame, f), AgeProxy(np.stack(pfeats), y), mean, pfeats, young, old),
+            Reader("pattern", pattern_features, PatternAgeProxy(np.stack(tfeats), y), mean, tfeats, young, old)]
 
 
 def main() -> None:
