@@ -19,6 +19,8 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from facetex.warp import warp_affine
+
 DETECT_SIZE = 360
 ROTATIONS = (25.0, -25.0)
 _LOCAL = threading.local()  # one set of cascades per thread: detection runs in worker threads
@@ -108,7 +110,7 @@ def detect_faces(image: np.ndarray, min_face: float = MIN_FACE, rotations=ROTATI
             rotated, R = small, None
         else:
             R = cv2.getRotationMatrix2D((w / 2, h / 2), deg, 1.0)
-            rotated = cv2.warpAffine(small, R, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+            rotated = warp_affine(small, R, (w, h))
         boxes = _detect_upright(rotated, min_size)
         for box in boxes:
             bx, by, bw, bh = box

@@ -17,6 +17,8 @@ import math
 import cv2
 import numpy as np
 
+from facetex.warp import warp_affine
+
 
 def grey_pyramid(image: np.ndarray, levels: int = 6) -> list[np.ndarray]:
     """float32 grey Gaussian pyramid (``cv2.pyrDown``) of an RGB ``[0, 1]`` or grey image."""
@@ -45,9 +47,7 @@ def canonical_image(pyr: list[np.ndarray], pose, scale: float, size: tuple[int, 
     # canonical c -> model (c - centre) / scale -> image A m + t -> pyramid level (x + .5) / f - .5
     M = A / (scale * f)
     b = (t - A @ centre / scale + 0.5) / f - 0.5
-    w, h = size
-    return cv2.warpAffine(pyr[p], np.hstack([M, b[:, None]]).astype(np.float64), (w, h),
-                          flags=cv2.INTER_LINEAR | cv2.WARP_INVERSE_MAP, borderMode=cv2.BORDER_REPLICATE)
+    return warp_affine(pyr[p], np.hstack([M, b[:, None]]), size, inverse=True)
 
 
 def to_canonical(points_model: np.ndarray, scale: float, centre: np.ndarray) -> np.ndarray:

@@ -182,7 +182,9 @@ def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tup
     if kind == "rotated":
         angle = 30.0 * (1 if rng.uniform() < 0.5 else -1)
         M = cv2.getRotationMatrix2D((float(c[0]), float(c[1])), angle, 1.0)
-        out = cv2.warpAffine(img, M, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+        from facetex.warp import warp_affine
+
+        out = warp_affine(img, M, (w, h))
         return out, pts @ M[:, :2].T + M[:, 2]
     if kind == "blurred":
         return _wide_blur(img, 0.04 * float(np.hypot(*(hi - lo)))), pts

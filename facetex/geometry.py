@@ -1,7 +1,7 @@
 """Geometric verbs: align, crop, pad, resize, rotate. The template follows the pixels exactly.
 
 Each verb is one affine map ``p' = A p + t`` of the image plane, applied to
-the pixels (``cv2.warpAffine``, bilinear, pixel centres at integers) and to
+the pixels (:func:`facetex.warp.warp_affine`, bilinear, pixel centres at integers) and to
 the points alike, so every point stays on the same image feature. Crop and
 pad are whole-pixel shifts and copy pixels exactly. Pixels brought into view
 take the ``fill`` (see :mod:`facetex.fill`).
@@ -20,6 +20,7 @@ from . import alignment as _align
 from .errors import FacetexError
 from .face import Face, check_compatible, scale_points
 from .fill import fill_colour
+from .warp import warp_affine
 
 
 def _size(width, height) -> tuple[int, int]:
@@ -55,8 +56,8 @@ def affine(face: Face, matrix: np.ndarray, size: tuple[int, int] | None = None, 
         raise FacetexError("the transformation is degenerate (points collapse or are not finite)", face.path)
     h, w = size or face.size
     img, border = _border(face.pixels(), fill)
-    out = cv2.warpAffine(np.ascontiguousarray(img, np.float32), M, (w, h), flags=cv2.INTER_LINEAR,
-                         borderMode=cv2.BORDER_CONSTANT, borderValue=border)
+    out = warp_affine(np.ascontiguousarray(img, np.float32), M, (w, h), border=cv2.BORDER_CONSTANT,
+                      border_value=border)
     pts = face.points @ M[:, :2].T + M[:, 2]
     return face.evolve(face.template.with_points(pts), out)
 

@@ -9,7 +9,6 @@ many faces there are.
 from __future__ import annotations
 
 import os
-import threading
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -20,23 +19,26 @@ R = TypeVar("R")
 
 
 class ThreadSetting:
-    """A value a thread sets for the length of a ``with`` block (``default`` elsewhere and in other threads)."""
+    """A value set for the length of a ``with`` block (``default`` elsewhere), in this thread and in the
+    tasks :func:`imap` runs for it: a context variable, so work handed to a pool sees the setting of the
+    code that handed it (a job's provenance reaches the frames a continuum writes on its own threads)."""
 
     def __init__(self, default=None):
-        self._local = threading.local()
+        import contextvars
+
+        self._var = contextvars.ContextVar(f"facetex-setting-{id(self)}", default=default)
         self.default = default
 
     def get(self):
-        return getattr(self._local, "value", self.default)
+        return self._var.get()
 
     @contextmanager
     def set(self, value):
-        before = self.get()
-        self._local.value = value
+        token = self._var.set(value)
         try:
             yield
         finally:
-            self._local.value = before
+            self._var.reset(token)
 
 
 _serial = ThreadSetting(False)
@@ -80,10 +82,12 @@ def imap(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -
     if workers == 1:
         yield from map(fn, items)
         return
+    import contextvars
+
     with ThreadPoolExecutor(max_workers=workers) as pool:
         pending: deque = deque()
-        for item in items:
-            pending.append(pool.submit(fn, item))
+        for item in items:  # each task in a copy of the caller's context (its settings, see ThreadSetting)
+            pending.append(pool.submit(contextvars.copy_context().run, fn, item))
             if len(pending) >= 2 * workers:
                 yield pending.popleft().result()
         while pending:

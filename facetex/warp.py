@@ -192,6 +192,36 @@ def remap(image: np.ndarray, mapx: np.ndarray, mapy: np.ndarray, sharp: bool = F
     return out if out.ndim == image.ndim else out[:, :, None]
 
 
+def warp_affine(image: np.ndarray, matrix: np.ndarray, size: tuple[int, int], *, inverse: bool = False,
+                border: int = cv2.BORDER_REPLICATE, border_value=None) -> np.ndarray:
+    """``image`` (float32 ``(H, W[, C])``) under the affine map ``matrix`` (2 x 3), into ``size`` ``(w, h)``.
+
+    ``matrix`` takes source pixels to output pixels (``p' = M[:, :2] p + M[:, 2]``; ``(x, y)`` pixels,
+    centres at integers), or output to source with ``inverse``, as ``cv2.warpAffine``'s
+    ``WARP_INVERSE_MAP``. Bilinear; ``border`` and ``border_value`` as OpenCV's.
+
+    The same as ``cv2.warpAffine`` to within its own rounding (7e-6 on [0, 1] images), but through
+    explicit maps and ``cv2.remap``, which resample every pixel on its own: ``cv2.warpAffine`` steps
+    the coordinates block by block, and its float results change with the number of threads.
+
+    >>> import numpy as np
+    >>> img = np.arange(12, dtype=np.float32).reshape(3, 4)
+    >>> shifted = warp_affine(img, np.array([[1.0, 0, 1], [0, 1, 0]]), (4, 3))  # one pixel to the right
+    >>> shifted[0].tolist()
+    [0.0, 0.0, 1.0, 2.0]
+    """
+    M = np.asarray(matrix, np.float64)
+    if not inverse:
+        M = cv2.invertAffineTransform(M)
+    w, h = int(size[0]), int(size[1])
+    gx = np.arange(w, dtype=np.float64)[None, :]
+    gy = np.arange(h, dtype=np.float64)[:, None]
+    mapx = (M[0, 0] * gx + M[0, 1] * gy + M[0, 2]).astype(np.float32)
+    mapy = (M[1, 0] * gx + M[1, 1] * gy + M[1, 2]).astype(np.float32)
+    kwargs = {} if border_value is None else {"borderValue": border_value}
+    return cv2.remap(np.ascontiguousarray(image), mapx, mapy, cv2.INTER_LINEAR, borderMode=border, **kwargs)
+
+
 def warp(image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
          output_shape: tuple[int, int] | None = None, *, lines=(), densify_lines: int = 0) -> np.ndarray:
     """Warp ``image`` so that its points ``src_points`` move to ``dst_points``.
