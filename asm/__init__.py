@@ -35,7 +35,7 @@ def load_model(path: str | os.PathLike | None = None) -> ASMModel:
 
 
 def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarray | None = None):
-    """Delineate the largest face in ``image`` and return its :class:`~facetex.template.Template`.
+    """Delineate the largest face in ``image`` and return its :class:`~facetex.types.template.Template`.
 
     Parameters
     ----------
@@ -46,10 +46,10 @@ def delineate(image: np.ndarray, model: ASMModel | None = None, pupils: np.ndarr
         Known ``(x, y)`` pupil positions (image-left first) to start from
         instead of the face detector.
 
-    Raises :class:`~facetex.errors.FacetexError` when no face is found.
+    Raises :class:`~facetex.core.errors.FacetexError` when no face is found.
     See :func:`fit_faces` for every face and the fit-quality scores.
     """
-    from facetex.errors import FacetexError
+    from facetex.core.errors import FacetexError
 
     model = model or load_model()
     fits = fit_faces(image, model, "largest", pupils)
@@ -77,7 +77,7 @@ def fit_faces(image: np.ndarray, model: ASMModel | None = None, faces: str = "la
     from .search import initial_pose, pose_from_pupils, search
 
     if faces not in FACES:
-        from facetex.errors import FacetexError
+        from facetex.core.errors import FacetexError
 
         raise FacetexError(f"unknown --faces {faces!r} (use largest or all)")
     model = model or load_model()

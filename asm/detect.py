@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
-from facetex.warp import warp_affine
+from facetex.geometry.warp import warp_affine
 
 DETECT_SIZE = 360
 ROTATIONS = (25.0, -25.0)

@@ -17,7 +17,7 @@ import math
 import cv2
 import numpy as np
 
-from facetex.warp import warp_affine
+from facetex.geometry.warp import warp_affine
 
 
 def grey_pyramid(image: np.ndarray, levels: int = 6) -> list[np.ndarray]:

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from facetex.errors import FacetexError
-from facetex.layout import Layout
+from facetex.core.errors import FacetexError
+from facetex.types.layout import Layout
 
 from .appearance import ProfileModel
 from .descriptors import RegressionModel
@@ -136,7 +136,7 @@ class ASMModel:
     # ---------------------------------------------------------------- file I/O
     def save(self, path: str | os.PathLike) -> None:
         """Write the model as compressed ``.npz`` (atomically)."""
-        from facetex.npzfile import save_npz
+        from facetex.io.npz import save_npz
 
         arrays = {"format": np.array(FORMAT), "layout": np.array(json.dumps(self.layout.to_dict())),
                   "settings": np.array(json.dumps(self.settings.to_dict())),
@@ -163,7 +163,7 @@ class ASMModel:
         Any problem (missing, truncated, not a model, a missing or malformed
         entry, inconsistent sizes) is one :class:`FacetexError` naming the file.
         """
-        from facetex.npzfile import load_npz
+        from facetex.io.npz import load_npz
 
         path = Path(path)
         a = load_npz(path, "model file")

@@ -63,7 +63,7 @@ def diagnose(model, pyramid, state: dict, points: np.ndarray, confirmed: bool) -
     asked once more, at the final ``points`` (``(n, 2)`` x, y pixels), where
     each point should go.
     """
-    from facetex import alignment as align
+    from facetex.geometry import alignment as align
 
     from .frame import canonical_image, to_canonical
     from .search import suggest
@@ -182,7 +182,7 @@ def hard_case(image: np.ndarray, points: np.ndarray, kind: str, rng=None) -> tup
     if kind == "rotated":
         angle = 30.0 * (1 if rng.uniform() < 0.5 else -1)
         M = cv2.getRotationMatrix2D((float(c[0]), float(c[1])), angle, 1.0)
-        from facetex.warp import warp_affine
+        from facetex.geometry.warp import warp_affine
 
         out = warp_affine(img, M, (w, h))
         return out, pts @ M[:, :2].T + M[:, 2]
@@ -237,8 +237,8 @@ def calibrate(faces, fold_model, workers=None, progress=False, folds: int = 2) -
     through :data:`HARD_CASES`); the features of those fits and their true
     NME train the regression.
     """
-    from facetex.parallel import imap
-    from facetex.progress import track
+    from facetex.core.parallel import imap
+    from facetex.core.progress import track
 
     from . import fit_faces
     from .evaluate import nme

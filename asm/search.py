@@ -26,7 +26,7 @@ import math
 
 import numpy as np
 
-from facetex import alignment as align
+from facetex.geometry import alignment as align
 
 from .appearance import normals, profiles_1d, profiles_2d
 from .descriptors import RegressionModel, capped, orientation_channels, orientation_votes

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from facetex import alignment as align
+from facetex.geometry import alignment as align
 
 #: Default fraction of the shape variance kept by the modes (asm.Settings uses these).
 VARIANCE_KEPT = 0.95
@@ -132,7 +132,7 @@ def train_shape_model(shapes: np.ndarray, variance_kept: float = VARIANCE_KEPT, 
     this mean ``(n, 2)`` (model units) instead of the shapes' own Procrustes
     mean, so a model of a subset shares a larger set's frames.
     """
-    from facetex.pca import PCAModel
+    from facetex.stats.pca import PCAModel
 
     shapes = np.asarray(shapes, dtype=np.float64)
     if mean is None:

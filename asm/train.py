@@ -30,13 +30,13 @@ from typing import Sequence
 
 import numpy as np
 
-from facetex import alignment as align
-from facetex.errors import FacetexError
-from facetex.face import Face
-from facetex.layout import Layout
-from facetex.mirror import mirror_points
-from facetex.parallel import imap
-from facetex.progress import track
+from facetex.geometry import alignment as align
+from facetex.core.errors import FacetexError
+from facetex.types.face import Face
+from facetex.types.layout import Layout
+from facetex.synthesis.mirror import mirror_points
+from facetex.core.parallel import imap
+from facetex.core.progress import track
 
 from .appearance import fit_profile_model, normals, profiles_1d, profiles_2d
 from .descriptors import RidgeSums, capped, describe, fit_regression, orientation_channels

@@ -25,7 +25,7 @@ from common import DATA, table  # noqa: E402
 
 import asm  # noqa: E402
 from asm.evaluate import FAILURE_NME, evaluate, nme  # noqa: E402
-from facetex.face import read_face  # noqa: E402
+from facetex.io.faces import read_face  # noqa: E402
 
 
 def main() -> None:

@@ -50,7 +50,7 @@ def quality_table(model, faces, every_hard: bool = False, seed: int = 0) -> tupl
     import asm
     from asm.evaluate import nme
     from asm.quality import HARD_CASES, hard_case
-    from facetex.mirror import mirror
+    from facetex.synthesis.mirror import mirror
 
     rng = np.random.default_rng(seed)
     rows, scores, errors, kinds = [], [], [], []
@@ -121,7 +121,7 @@ def main() -> None:
     import argparse
 
     import asm
-    from facetex.face import read_face
+    from facetex.io.faces import read_face
 
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--split", type=int, default=4, choices=range(5), help="test faces: index %% 5 == SPLIT")

@@ -28,9 +28,9 @@ from common import all_faces, facetex, table  # noqa: E402
 
 
 def make_faces(folder: Path, n: int) -> None:
-    from facetex.face import read_face, write_face
-    from facetex.geometry import affine
-    from facetex.mirror import mirror
+    from facetex.io.faces import read_face, write_face
+    from facetex.geometry.affine import affine
+    from facetex.synthesis.mirror import mirror
 
     rng = np.random.default_rng(0)
     sources = all_faces()

@@ -23,7 +23,7 @@ from common import all_faces, facetex, measure, runs_argument, table, time_trans
 
 
 def pyramid_ms(runs: int = 7) -> tuple[float, float]:
-    from facetex import wavelet
+    from facetex.texture import wavelet
 
     img = np.random.default_rng(0).random((1350, 1350, 3)).astype(np.float32)
     wavelet.collapse(wavelet.build(img))  # warm-up

@@ -57,7 +57,7 @@ def measure(argv: list[str], runs: int = 3) -> tuple[float, float]:
 
 
 def facetex(*args: str) -> list[str]:
-    return [sys.executable, "-m", "facetex.cli", *args]
+    return [sys.executable, "-m", "facetex", *args]
 
 
 def table(rows: list[tuple], header: tuple) -> None:
@@ -71,8 +71,8 @@ def table(rows: list[tuple], header: tuple) -> None:
 
 def time_transform(subject: str, source: Path, destination: Path, runs: int = 5, **amounts) -> float:
     """Median seconds of ``facetex.transform`` alone (inputs decoded beforehand)."""
-    from facetex.face import read_face
-    from facetex.transform import transform
+    from facetex.io.faces import read_face
+    from facetex.synthesis.transform import transform
 
     s, p1, p2 = (read_face(p, load=True) for p in (subject, source, destination))
     times = []

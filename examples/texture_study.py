@@ -25,10 +25,10 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from facetex.face import read_face  # noqa: E402
-from facetex.figures import bar_chart  # noqa: E402
-from facetex.imageio import write_image  # noqa: E402
-from facetex.model import build, read_covariates  # noqa: E402
+from facetex.io.faces import read_face  # noqa: E402
+from facetex.figures.draw import bar_chart  # noqa: E402
+from facetex.io.images import write_image  # noqa: E402
+from facetex.stats.model import build, read_covariates  # noqa: E402
 
 
 def main() -> None:

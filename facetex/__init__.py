@@ -7,20 +7,22 @@ Points are ``(x, y)`` pixels, origin top-left (as in ``.tem`` files); images
 are float32 RGB in [0, 1].
 """
 
-from .alignment import mean_shape, procrustes, similarity_fit
-from .errors import FacetexError
-from .face import Face, read_face, write_face
-from .imageio import read_image, write_image
-from .geometry import align, align_faces, crop, pad, resize, rotate
-from .layout import Layout, load_layout
-from .masks import mask
-from .mirror import mirror, symmetrise
-from .morph import caricature, continuum, loop, morph
-from .options import TextureOptions, WarpOptions
-from .prototype import average
-from .template import Line, Template, read_tem, write_tem
-from .transform import transform, transformed_shape
-from .warp import Mesh, warp
+from facetex.geometry.alignment import mean_shape, procrustes, similarity_fit
+from facetex.core.errors import FacetexError
+from facetex.types.face import Face
+from facetex.io.faces import read_face, write_face
+from facetex.io.images import read_image, write_image
+from facetex.geometry.affine import align, align_faces, crop, pad, resize, rotate
+from facetex.types.layout import Layout, load_layout
+from facetex.geometry.masks import mask
+from facetex.synthesis.mirror import mirror, symmetrise
+from facetex.synthesis.morph import caricature, continuum, loop, morph
+from facetex.types.options import TextureOptions, WarpOptions
+from facetex.synthesis.prototype import average
+from facetex.types.template import Line, Template
+from facetex.io.tem import read_tem, write_tem
+from facetex.synthesis.transform import transform, transformed_shape
+from facetex.geometry.warp import Mesh, warp
 
 __version__ = "0.1.0"
 

@@ -44,10 +44,11 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from facetex.face import Face, read_face
-from facetex.layout import face_scale
-from facetex.masks import distance_to_zero
-from facetex.transform import transform
+from facetex.types.face import Face
+from facetex.io.faces import read_face
+from facetex.types.layout import face_scale
+from facetex.geometry.masks import distance_to_zero
+from facetex.synthesis.transform import transform
 
 from .common import DATA, table, textured_prototypes
 
@@ -167,8 +168,8 @@ def new_structure(subject: Face, output: Face, shape_only: Face, levels=(1, 2), 
         turned up or down (a texture change as eq. 9 makes it), near 1 for detail from elsewhere
         (ripples, another face's wrinkles).
     """
-    from facetex import wavelet
-    from facetex.texture import luminance
+    from facetex.texture import wavelet
+    from facetex.texture.magnitudes import luminance
 
     reference, output, points = shape_only.image[:, :, :3], output.image[:, :, :3], output.points
     inside = np.zeros(reference.shape[:2], np.uint8)

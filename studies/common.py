@@ -29,8 +29,8 @@ def groups() -> tuple[list[str], list[str]]:
 
 def textured_prototypes(**options):
     """``(young, old, young ids, old ids)``: the two groups' textured prototypes at full resolution."""
-    from facetex.face import read_face
-    from facetex.prototype import average
+    from facetex.io.faces import read_face
+    from facetex.synthesis.prototype import average
 
     young_ids, old_ids = groups()
     young = average([read_face(DATA / f"{i}_03.jpg") for i in young_ids], texture=True, **options)

@@ -33,10 +33,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from facetex import alignment
-from facetex.face import Face, downscale, scale_points
-from facetex.texture import face_mask, luminance, smoothed_magnitudes
-from facetex.warp import Mesh
+from facetex.geometry import alignment
+from facetex.types.face import Face, downscale, scale_points
+from facetex.texture.magnitudes import face_mask, luminance, smoothed_magnitudes
+from facetex.geometry.warp import Mesh
 
 SIZE = 448
 GRID = 28
@@ -264,7 +264,7 @@ class ModelAgeProxy(_CrossValidated):
         from sklearn.linear_model import RidgeCV
         from sklearn.model_selection import KFold
 
-        from facetex.pca import PCAModel
+        from facetex.stats.pca import PCAModel
 
         self.y = np.asarray(ages, float)
         self.features, self.parts, self.log = features, tuple(parts), log

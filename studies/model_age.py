@@ -30,10 +30,10 @@ import numpy as np
 from .common import DATA, ages, table
 from .instruments import ModelAgeProxy
 
-from facetex.face import read_face
-from facetex.model import PARTS, ModelFrame
-from facetex.parallel import imap
-from facetex.pca import PCAModel
+from facetex.io.faces import read_face
+from facetex.stats.model import PARTS, ModelFrame
+from facetex.core.parallel import imap
+from facetex.stats.pca import PCAModel
 
 
 def cv(feats: list[dict], y: np.ndarray, parts, repeats: int, classify: bool = False, log: bool = False):

@@ -12,7 +12,7 @@ the transform). Both engines are run side by side:
 
 - *rendered pair* (facetex <= 0.1): two faces rendered from the model at its
   448 px resolution, the subject transformed by their difference;
-- *subject's frame* (now, :meth:`facetex.model.FaceModel.transform`): the
+- *subject's frame* (now, :meth:`facetex.stats.model.FaceModel.transform`): the
   model's change itself, warped into the subject's new shape and applied at
   its resolution.
 
@@ -20,7 +20,7 @@ For each: the mean change (years) and its SD, the identity distance, the
 artefact figures of :mod:`studies.artefacts` (backdrop change near the head,
 edge colour, streaks) and the change's *new structure*: the share of its
 energy in the pyramid's levels 1 and 2 (2-8 px) that a smooth gain on the
-subject's own subbands does not explain (:func:`facetex.texture.new_structure`):
+subject's own subbands does not explain (:func:`facetex.texture.magnitudes.new_structure`):
 ripples and smears printed from elsewhere are new structure, an older skin of
 the subject's own is not.
 """
@@ -34,9 +34,9 @@ import numpy as np
 
 
 from .common import DATA, ages, table
-from facetex.face import read_face
-from facetex.model import build, read_covariates
-from facetex.transform import transform
+from facetex.io.faces import read_face
+from facetex.stats.model import build, read_covariates
+from facetex.synthesis.transform import transform
 
 
 def split() -> tuple[list[str], list[str]]:

@@ -20,10 +20,10 @@ import numpy as np
 
 from .common import DATA, table
 
-from facetex.face import read_face
-from facetex.model import PARTS, ModelFrame
-from facetex.parallel import imap
-from facetex.pca import PCAModel
+from facetex.io.faces import read_face
+from facetex.stats.model import PARTS, ModelFrame
+from facetex.core.parallel import imap
+from facetex.stats.pca import PCAModel
 
 MODES = (1, 5, 10, 20, 40, 60, 80)
 

@@ -50,12 +50,13 @@ from .common import DATA, ages, table
 from .instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, PatternAgeProxy, age_feature_blocks,
                          age_features, identity_features, mean_features, pattern_features)
 
-from facetex.face import Face, read_face
-from facetex.model import ModelFrame
-from facetex.options import TextureOptions
-from facetex.parallel import imap
-from facetex.prototype import average
-from facetex.transform import transform
+from facetex.types.face import Face
+from facetex.io.faces import read_face
+from facetex.stats.model import ModelFrame
+from facetex.types.options import TextureOptions
+from facetex.core.parallel import imap
+from facetex.synthesis.prototype import average
+from facetex.synthesis.transform import transform
 
 SETTINGS = {
     "untextured prototypes, shape + colour": dict(plain=True, texture=0),
@@ -226,7 +227,8 @@ def main() -> None:
 
 def set_constant(name: str, value: str) -> None:
     """Change a texture width for this run, wherever the engine reads it."""
-    import facetex.texture
+    import facetex.synthesis.transform
+    import facetex.texture.magnitudes
 
     if name not in ("RATIO_SMOOTH", "GAIN_SMOOTH"):
         sys.exit(f"--constant: {name} is not one of RATIO_SMOOTH, GAIN_SMOOTH")
@@ -234,7 +236,7 @@ def set_constant(name: str, value: str) -> None:
         width = float(value)
     except ValueError:
         sys.exit(f"--constant: {name} needs a width in pixels (NAME=VALUE), not {value!r}")
-    for module in (facetex.texture, sys.modules["facetex.transform"]):  # the package's `transform` is the function
+    for module in (facetex.texture.magnitudes, facetex.synthesis.transform):
         if hasattr(module, name):
             setattr(module, name, width)
 
@@ -277,7 +279,7 @@ class Parts:
     REGIONS = 6
 
     def __init__(self, reader: Reader):
-        from facetex.model import LEVELS
+        from facetex.stats.model import LEVELS
 
         self.reader = reader
         self.names = ["shape", "colour", "texture"] + [f"texture L{i // 2} {'xy'[i % 2]}" for i in range(2 * LEVELS)]

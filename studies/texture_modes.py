@@ -33,12 +33,12 @@ import numpy as np
 
 
 from .common import ages, DATA, table
-from facetex.face import read_face
-from facetex.options import MODES, TextureOptions
-from facetex.prototype import average
-from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes
-from facetex.transform import transform
-from facetex.warp import Mesh
+from facetex.io.faces import read_face
+from facetex.types.options import MODES, TextureOptions
+from facetex.synthesis.prototype import average
+from facetex.texture.magnitudes import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes
+from facetex.synthesis.transform import transform
+from facetex.geometry.warp import Mesh
 
 
 def carried(base, face):

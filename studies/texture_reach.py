@@ -20,7 +20,7 @@ rejuvenation loses most). Realisations:
 
 - *the target itself* (at ``--scale 1``): its magnitudes read directly;
   what an image that met it exactly would deliver;
-- *rescaling*: :func:`facetex.texture.match_texture` (analyse -> rescale ->
+- *rescaling*: :func:`facetex.texture.magnitudes.match_texture` (analyse -> rescale ->
   collapse), 3 and 10 passes;
 - *least squares*: the luminance that minimises the squared log-magnitude
   error, every level weighted by its pixel count's inverse (4**k) and the
@@ -46,15 +46,15 @@ import numpy as np
 from .common import DATA, ages, table
 from .instruments import ModelAgeProxy, mean_features
 
-from facetex import wavelet
-from facetex.face import Face, read_face
-from facetex.model import LEVELS, ModelFrame
-from facetex.parallel import imap
-from facetex.prototype import average
-from facetex.template import Template
-from facetex.texture import (EPS, HALF_OCTAVE, RATIO_SMOOTH, half_octave, half_octave_size, luminance,
-                             match_texture, shift_target, smoothed_magnitudes)
-from facetex.wavelet import default_levels
+from facetex.texture import wavelet
+from facetex.types.face import Face
+from facetex.io.faces import read_face
+from facetex.stats.model import LEVELS, ModelFrame
+from facetex.core.parallel import imap
+from facetex.synthesis.prototype import average
+from facetex.types.template import Template
+from facetex.texture.magnitudes import EPS, HALF_OCTAVE, RATIO_SMOOTH, half_octave, half_octave_size, luminance, match_texture, shift_target, smoothed_magnitudes
+from facetex.texture.wavelet import default_levels
 
 #: Smoothing of |w| near zero in the fit (its gradient is undefined there).
 DELTA = 1e-4
@@ -80,7 +80,7 @@ def area_matrix(n: int, m: int):
 def _pyramid_error(x: np.ndarray, goal: list, weights: list, r0: np.ndarray | None):
     """The weighted squared log-magnitude error of ``x``'s pyramid against ``goal``, and its gradient.
 
-    The analysis is :func:`facetex.wavelet.build`'s, with every level's low-pass input kept for the
+    The analysis is :func:`facetex.texture.wavelet.build`'s, with every level's low-pass input kept for the
     way back."""
     sep, g, h, s = wavelet._filter, wavelet.G, wavelet.H, wavelet.SMOOTH
     lows, bands = [x], []
@@ -114,7 +114,7 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     the image, where ``sigma_k`` are the smoothed magnitudes (eq. 6) of level ``k``'s two subbands,
     ``m`` the mask at that level and ``r`` the low-pass residual (``r0``: ``signal``'s). With
     ``half_target``, the same error of the image area-resampled by 1/sqrt 2
-    (:func:`facetex.texture.half_octave`) is added, its level ``k`` weighted ``2 * 4**k``. The
+    (:func:`facetex.texture.magnitudes.half_octave`) is added, its level ``k`` weighted ``2 * 4**k``. The
     gradient is the analysis run backwards (the filters are symmetric; borders are approximate).
 
     Parameters
@@ -122,12 +122,12 @@ def fit_log_magnitudes(signal: np.ndarray, target: list, mask: np.ndarray, itera
     signal : ndarray, shape (h, w), float32
         The starting luminance.
     target : list of (sigma_x, sigma_y)
-        Smoothed magnitudes to reach, per level (:func:`facetex.texture.smoothed_magnitudes`).
+        Smoothed magnitudes to reach, per level (:func:`facetex.texture.magnitudes.smoothed_magnitudes`).
     mask : ndarray, shape (h, w)
         Where the magnitudes count (1 = fully).
     iterations : int
     half_target : list of (sigma_x, sigma_y), optional
-        Targets at half octaves (level 0 of shape :func:`facetex.texture.half_octave_size`).
+        Targets at half octaves (level 0 of shape :func:`facetex.texture.magnitudes.half_octave_size`).
 
     Returns
     -------

@@ -78,14 +78,14 @@ def grid_points(h: int, w: int, n: int = 5, margin: float = 0.2) -> np.ndarray:
 
 @pytest.fixture(scope="session")
 def young_faces(young_paths):
-    from facetex.face import read_face
+    from facetex.io.faces import read_face
 
     return [read_face(p) for p in young_paths]
 
 
 @pytest.fixture(scope="session")
 def old_faces(old_paths):
-    from facetex.face import read_face
+    from facetex.io.faces import read_face
 
     return [read_face(p) for p in old_paths]
 
@@ -93,7 +93,7 @@ def old_faces(old_paths):
 @pytest.fixture(scope="session")
 def prototypes(young_faces, old_faces):
     """Plain and textured young/old prototypes of the London set, at full resolution (built once)."""
-    from facetex.prototype import average
+    from facetex.synthesis.prototype import average
 
     return {
         "young": average(young_faces), "young_textured": average(young_faces, texture=True),

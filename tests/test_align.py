@@ -1,6 +1,6 @@
 import numpy as np
 
-from facetex import alignment as align
+from facetex.geometry import alignment as align
 
 
 def _sim(scale, angle, t):

@@ -1,8 +1,8 @@
 import inspect
 
 import facetex
-import facetex.prototype  # noqa: F401  (imports the submodules named like functions)
-import facetex.transform  # noqa: F401
+import facetex.synthesis.prototype  # noqa: F401  (imports the submodules named like functions)
+import facetex.synthesis.transform  # noqa: F401
 
 
 def test_public_names_are_the_documented_functions_and_types():

@@ -9,15 +9,15 @@ from asm.appearance import normals, profiles_1d, sample_lines
 from asm.evaluate import FAILURE_NME, evaluate, nme
 from asm.search import search
 from asm.shape_model import train_shape_model
-from facetex.mirror import mirror_points
-from facetex import alignment as align
-from facetex.layout import load_layout
+from facetex.synthesis.mirror import mirror_points
+from facetex.geometry import alignment as align
+from facetex.types.layout import load_layout
 
 PUPILS = load_layout("frl_189").pupils
-from facetex.errors import FacetexError
-from facetex.face import read_face
-from facetex.layout import load_layout
-from facetex.template import Line
+from facetex.core.errors import FacetexError
+from facetex.io.faces import read_face
+from facetex.types.layout import load_layout
+from facetex.types.template import Line
 
 
 # ------------------------------------------------------------------ shape model
@@ -269,7 +269,7 @@ def test_the_fit_quality_score_finds_the_fits_to_check_on_the_london_split(split
 
     from asm.evaluate import nme
     from asm.quality import HARD_CASES, hard_case
-    from facetex.mirror import mirror
+    from facetex.synthesis.mirror import mirror
 
     assert split_model.quality is not None  # learned during training, from held-out fits
     rng = np.random.default_rng(1)
@@ -298,8 +298,8 @@ def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path,
 
     import cv2
 
-    from facetex.cli import main
-    from facetex.imageio import read_image, write_image
+    from facetex.cli.main import main
+    from facetex.io.images import read_image, write_image
 
     photos = tmp_path / "photos"
     photos.mkdir()
@@ -319,7 +319,7 @@ def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path,
     # the overlay marks the worst-scored points in yellow
     overlay = read_image(out / "blurred_overlay.png")
     i = int(rows["blurred.png"]["worst_points"].split(";")[0])
-    from facetex.template import read_tem
+    from facetex.io.tem import read_tem
 
     x, y = np.rint(read_tem(out / "blurred.tem").points[i]).astype(int)
     patch = overlay[y - 12:y + 13, x - 12:x + 13]  # a yellow ring around the point
@@ -330,11 +330,11 @@ def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path,
 
 
 def test_several_faces_in_one_photograph_and_none(london, tmp_path, capsys):
-    from facetex.cli import main
-    from facetex.face import read_face
-    from facetex.geometry import resize
-    from facetex.imageio import write_image
-    from facetex.template import read_tem
+    from facetex.cli.main import main
+    from facetex.io.faces import read_face
+    from facetex.geometry.affine import resize
+    from facetex.io.images import write_image
+    from facetex.io.tem import read_tem
 
     a, b = (resize(read_face(p, load=True), 0.5) for p in sorted(london.glob("*_03.jpg"))[:2])
     pair = np.concatenate([a.image, b.image], axis=1)
@@ -374,9 +374,9 @@ def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_pat
     import json
 
     from asm.evaluate import nme
-    from facetex.cli import main
-    from facetex.layout import load_layout
-    from facetex.template import read_tem
+    from facetex.cli.main import main
+    from facetex.types.layout import load_layout
+    from facetex.io.tem import read_tem
 
     full = load_layout("frl_189")
     rng = np.random.default_rng(0)

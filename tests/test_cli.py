@@ -4,9 +4,10 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex.cli import main
-from facetex.imageio import read_image, write_image
-from facetex.template import Template, read_tem, write_tem
+from facetex.cli.main import main
+from facetex.io.images import read_image, write_image
+from facetex.types.template import Template
+from facetex.io.tem import read_tem, write_tem
 
 
 def _write_face(folder, name, seed, size=(60, 80), jitter=2.0):
@@ -174,7 +175,7 @@ def test_demo_runs_without_data(tmp_path, capsys):
     assert code == 0, err
     fig = read_image(tmp_path / "demo" / "demo_figure.png")
     assert fig.shape[1] > 1.4 * fig.shape[0]  # rows of panels
-    from facetex.demo import shipped_prototype
+    from facetex.cli.demo import shipped_prototype
     young, old = shipped_prototype("young"), shipped_prototype("old")
     # the photograph was delineated: a full template on the face (Eileen Collins, face ~ x 170-300, y 50-200)
     tem = read_tem(tmp_path / "demo" / "astronaut.tem")
@@ -193,7 +194,7 @@ def test_demo_runs_without_data(tmp_path, capsys):
     assert np.dot(mean(older) - mean(orig), shift) > 0.3 * np.dot(shift, shift)
     assert np.dot(mean(younger) - mean(orig), shift) < -0.3 * np.dot(shift, shift)
     # the shipped textured prototypes carry the fine texture the plain blends lost
-    from facetex.texture import luminance, smoothed_magnitudes
+    from facetex.texture.magnitudes import luminance, smoothed_magnitudes
     fine = lambda im: smoothed_magnitudes(luminance(im[proto_face]), 2)[0][0].mean()
     for name in ("young", "old"):
         assert fine(shipped_prototype(f"{name}_textured").image) > 1.5 * fine(shipped_prototype(name).image)

@@ -5,13 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from facetex.cli import main
-from facetex.face import read_face, write_face
-from facetex.geometry import align, crop, rotate
-from facetex.imageio import read_image, to_uint8
-from facetex.masks import mask
-from facetex.mirror import mirror, symmetrise
-from facetex.morph import caricature, continuum
+from facetex.cli.main import main
+from facetex.io.faces import read_face, write_face
+from facetex.geometry.affine import align, crop, rotate
+from facetex.io.images import read_image, to_uint8
+from facetex.geometry.masks import mask
+from facetex.synthesis.mirror import mirror, symmetrise
+from facetex.synthesis.morph import caricature, continuum
 from test_verbs import TINY, tiny_face
 
 VERBS = ["mirror", "symmetrise", "symmetrize", "continuum", "loop", "caricature", "mask", "align", "crop", "pad",

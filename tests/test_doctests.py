@@ -5,7 +5,8 @@ import importlib
 
 import pytest
 
-MODULES = ["facetex.options", "facetex.fill", "facetex.masks", "facetex.imageio", "facetex.pca"]
+MODULES = ["facetex.types.options", "facetex.geometry.fill", "facetex.geometry.masks", "facetex.io.images",
+           "facetex.stats.pca"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -19,8 +19,8 @@ import numpy as np
 import pytest
 
 import training_templates
-from facetex.editor import collect_faces, serve
-from facetex.template import read_tem
+from facetex.editor.server import collect_faces, serve
+from facetex.io.tem import read_tem
 
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 DRIVER = shutil.which("chromedriver")
@@ -248,7 +248,7 @@ def test_editor_screenshot(tmp_path, browser):
                                "window.dispatchEvent(new Event('resize'));")
         out = Path(os.environ.get("FACETEX_SCREENSHOT_DIR", tmp_path)) / "editor.png"
         browser.save_screenshot(str(out))
-        from facetex.imageio import read_image
+        from facetex.io.images import read_image
 
         shot = read_image(out)
         assert shot.shape[0] > 500 and shot[:, :, :3].std() > 0.05  # a real page, not a blank one

@@ -30,8 +30,9 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex.imageio import write_image
-from facetex.template import Template, write_tem
+from facetex.io.images import write_image
+from facetex.types.template import Template
+from facetex.io.tem import write_tem
 from test_verbs import TINY, tiny_face
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -53,7 +54,7 @@ def facetex(*args, cwd=None, timeout=120) -> Result:
     import tempfile
 
     env = dict(os.environ, PYTHONPATH=str(ROOT))
-    argv = [sys.executable, "-m", "facetex.cli", *map(str, args)]
+    argv = [sys.executable, "-m", "facetex", *map(str, args)]
     with tempfile.TemporaryDirectory() as scratch:
         mem = Path(scratch) / "mem"
         # GNU time measures the command's own peak memory; the rusage of a child forked from
@@ -175,7 +176,7 @@ def lab(tmp_path_factory, london):
     # Faces of the tiny layout, and one 7-point face with no layout.
     tiny = d / "tiny"
     tiny.mkdir()
-    from facetex.face import write_face
+    from facetex.io.faces import write_face
 
     for s in range(2):
         write_face(tiny / f"t{s}.png", tiny_face(image=smooth_image(220, 200, s), jitter=3.0, seed=s))
@@ -286,8 +287,8 @@ def test_a_decompression_bomb_is_refused_quickly_and_cheaply(lab, tmp_path):
     # Whole process, interpreter and imports included.
     assert res.seconds < 3.0 and res.peak_mb < 200, (res.seconds, res.peak_mb)
     assert TIME is None or res.peak_mb > 10  # the measurement measured something
-    from facetex.imageio import read_image
-    from facetex.errors import FacetexError
+    from facetex.io.images import read_image
+    from facetex.core.errors import FacetexError
 
     t0 = time.perf_counter()
     with pytest.raises(FacetexError, match="over the limit"):
@@ -334,7 +335,7 @@ def _slow_average(lab, out: Path):
     at 0.8 or 1.6 s lands before its output is written."""
     faces = sorted((Path(os.environ.get("FACETEX_DATA", ROOT.parent / "shared" / "data" / "london_neutral"))
                     ).glob("*_03.jpg"))
-    return [sys.executable, "-m", "facetex.cli", "average", *map(str, faces), "-o", str(out), "--texture",
+    return [sys.executable, "-m", "facetex", "average", *map(str, faces), "-o", str(out), "--texture",
             "--texture-passes", "8", "-q"]
 
 
@@ -366,7 +367,7 @@ def test_two_concurrent_writers_never_mix_their_outputs(lab, tmp_path):
         refs[k] = ((tmp_path / f"ref_{k}.png").read_bytes(), (tmp_path / f"ref_{k}.tem").read_bytes())
     out = tmp_path / "shared" / "p.png"
     for _ in range(4):
-        procs = [subprocess.Popen([sys.executable, "-m", "facetex.cli", "average", *faces, "-o", str(out), "-q"],
+        procs = [subprocess.Popen([sys.executable, "-m", "facetex", "average", *faces, "-o", str(out), "-q"],
                                   cwd=lab, env=env, stderr=subprocess.PIPE) for faces in sets.values()]
         for p in procs:
             assert p.wait() == 0, p.stderr.read()

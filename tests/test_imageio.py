@@ -2,8 +2,8 @@ import cv2
 import numpy as np
 import pytest
 
-from facetex.errors import FacetexError
-from facetex.imageio import read_image, to_uint8, write_image
+from facetex.core.errors import FacetexError
+from facetex.io.images import read_image, to_uint8, write_image
 
 
 def test_grey_rgba_and_16bit_are_converted(tmp_path):

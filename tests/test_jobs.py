@@ -15,10 +15,10 @@ import numpy as np
 import pytest
 
 import training_templates
-from facetex.cli import main
-from facetex.face import read_face
-from facetex.imageio import to_uint8
-from facetex.runner import MANIFEST, read_provenance
+from facetex.cli.main import main
+from facetex.io.faces import read_face
+from facetex.io.images import to_uint8
+from facetex.jobs.runner import MANIFEST, read_provenance
 
 ROOT = Path(__file__).resolve().parents[1]
 DEMO = training_templates.path("demo")
@@ -102,9 +102,9 @@ def test_a_study_from_photographs_to_stimuli(study, capsys):
     assert all(read_face(o / "delineated" / n).template.n_points == 189 for n in names)
     assert len(list((o / "older").glob("*.png"))) == 10 and len(list((o / "morph").glob("*.png"))) == 5
     # The same operations through the API give the same pixels.
-    from facetex.geometry import align
-    from facetex.masks import mask
-    from facetex.transform import transform
+    from facetex.geometry.affine import align
+    from facetex.geometry.masks import mask
+    from facetex.synthesis.transform import transform
 
     young, old = read_face(DEMO / "young.png"), read_face(DEMO / "old.png")
     steps = [("delineated", "older", lambda f: transform(f, young, old, texture=0)),
@@ -227,10 +227,10 @@ inputs = ["@older"]
 def test_a_killed_run_finishes_when_run_again_with_identical_outputs(tmp_path, london):
     env = dict(os.environ, PYTHONPATH=str(ROOT))
     clean = _slow_job(tmp_path / "clean", london) if (tmp_path / "clean").mkdir() is None else None
-    assert subprocess.run([sys.executable, "-m", "facetex.cli", "run", str(clean), "-q"], env=env).returncode == 0
+    assert subprocess.run([sys.executable, "-m", "facetex", "run", str(clean), "-q"], env=env).returncode == 0
     (tmp_path / "killed").mkdir()
     job = _slow_job(tmp_path / "killed", london)
-    proc = subprocess.Popen([sys.executable, "-m", "facetex.cli", "run", str(job), "-q", "--jobs", "1"], env=env,
+    proc = subprocess.Popen([sys.executable, "-m", "facetex", "run", str(job), "-q", "--jobs", "1"], env=env,
                             stderr=subprocess.DEVNULL)
     manifest = tmp_path / "killed" / "out" / MANIFEST
     deadline = time.time() + 60
@@ -240,7 +240,7 @@ def test_a_killed_run_finishes_when_run_again_with_identical_outputs(tmp_path, l
     proc.wait()
     done_before = len(manifest.read_text().splitlines())
     assert 3 <= done_before < 24
-    res = subprocess.run([sys.executable, "-m", "facetex.cli", "run", str(job)], env=env, capture_output=True,
+    res = subprocess.run([sys.executable, "-m", "facetex", "run", str(job)], env=env, capture_output=True,
                          text=True)
     assert res.returncode == 0, res.stderr
     n_skipped = int(res.stdout.split(" skipped")[0].split(", ")[-1])
@@ -268,7 +268,7 @@ def test_a_webmorph_batch_transform_runs_as_its_toml_job(tmp_path, capsys):
     for name in ("a.png", "b.png"):
         wm = tmp_path / "wm" / "batch_transform" / "trans" / name
         assert wm.read_bytes() == (tmp_path / "toml" / "batch_transform" / "trans" / name).read_bytes()
-    from facetex.transform import transform
+    from facetex.synthesis.transform import transform
 
     young, old = read_face(DEMO / "young.png"), read_face(DEMO / "old.png")
     expect = transform(young, young, old, shape=0.5, colour=0.5, texture=0)
@@ -280,7 +280,7 @@ def test_the_shipped_webmorph_samples_convert(tmp_path, capsys):
     samples = ROOT.parent / "shared" / "formats" / "webmorph"
     if not samples.exists():
         pytest.skip("WebMorph samples not present")
-    from facetex.webmorph import batch_to_job
+    from facetex.jobs.webmorph import batch_to_job
 
     steps = {name: batch_to_job(samples / name, tmp_path)["step"] for name in
              ("batchAvg.txt", "batchTrans.txt", "batchEdit.txt")}
@@ -292,7 +292,7 @@ def test_the_shipped_webmorph_samples_convert(tmp_path, capsys):
 
 def test_a_dask_cluster_gives_byte_identical_outputs(tmp_path, capsys, london, monkeypatch):
     distributed = pytest.importorskip("distributed", reason="Dask is an optional extra")
-    import facetex.prototype as prototype
+    import facetex.synthesis.prototype as prototype
 
     # Chunks of 2 members: the 5-face average is 3 partial sums on the workers, combined in a tree.
     monkeypatch.setattr(prototype, "CHUNK", 2)
@@ -328,8 +328,8 @@ texture = true
     assert {"sum_chunk", "combine_sums", "run_item"} <= ran, ran  # the average was a map-reduce on the workers
     assert tree(tmp_path / "dask") == tree(tmp_path / "local") and len(tree(tmp_path / "local")) == 10
     # and the job's average is the API's, summed the same way
-    from facetex.imageio import read_image
-    from facetex.prototype import average
+    from facetex.io.images import read_image
+    from facetex.synthesis.prototype import average
 
     api = average([read_face(p) for p in members], texture=True)
     assert np.array_equal(to_uint8(read_image(tmp_path / "dask" / "avg.png")), to_uint8(api.image))
@@ -387,7 +387,7 @@ shape_pc = ["1=2", "2=-1"]
     assert code == 0, err
     root = tmp_path / "out"
     assert {p.name for p in root.iterdir()} >= {"agemodel.npz", "agemodel.vars.csv", "agemodel.scores.csv"}
-    from facetex.model import FaceModel
+    from facetex.stats.model import FaceModel
 
     model = FaceModel.load(root / "agemodel.npz")
     rendered = read_face(root / "pc1.png")

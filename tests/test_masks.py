@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from facetex.masks import outlines_alpha, smooth_outlines
+from facetex.geometry.masks import outlines_alpha, smooth_outlines
 
 
 def test_two_regions_sharing_a_boundary_trace_the_same_curve_along_it():
@@ -43,8 +43,8 @@ def test_no_fill_inside_the_named_regions_on_any_london_face(london):
     """The default face, neck and ears mask keeps every pixel of those regions' polygons, on every face."""
     import cv2
 
-    from facetex.face import read_face
-    from facetex.masks import mask
+    from facetex.io.faces import read_face
+    from facetex.geometry.masks import mask
 
     paths = sorted(london.glob("*_03.jpg"))
     assert len(paths) == 102

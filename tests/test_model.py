@@ -5,8 +5,8 @@ import csv
 import numpy as np
 import pytest
 
-from facetex.cli import main
-from facetex.model import FaceModel
+from facetex.cli.main import main
+from facetex.stats.model import FaceModel
 
 
 def run(capsys, *argv):
@@ -71,7 +71,7 @@ def test_bad_covariate_files_are_one_line_and_write_nothing(twelve, london, tmp_
                        london / "london_info.csv", "--id-column", "nope")
     assert code == 1 and "no column 'nope'" in err
     (tmp_path / "junk.npz").write_bytes(b"junk")
-    from facetex.errors import FacetexError
+    from facetex.core.errors import FacetexError
 
     with pytest.raises(FacetexError, match="junk.npz"):
         FaceModel.load(tmp_path / "junk.npz")
@@ -80,8 +80,8 @@ def test_bad_covariate_files_are_one_line_and_write_nothing(twelve, london, tmp_
 @pytest.mark.data
 def test_the_age_direction_agrees_with_the_prototypes_texture_difference(london, prototypes, tmp_path, capsys):
     """How texture co-varies with age (Blanz & Vetter) points the way old minus young prototypes differ."""
-    from facetex.face import read_face
-    from facetex.model import build, covariation, read_covariates
+    from facetex.io.faces import read_face
+    from facetex.stats.model import build, covariation, read_covariates
 
     faces = [read_face(p) for p in sorted(london.glob("*_03.jpg"))]
     model = build(faces)
@@ -99,7 +99,7 @@ def test_the_age_direction_agrees_with_the_prototypes_texture_difference(london,
                          "--repeats", "2")
     assert code == 0, err
     assert "2 without (left out)" in out and "texture" in out
-    from facetex.model import FaceModel
+    from facetex.stats.model import FaceModel
 
     stored = FaceModel.load(tmp_path / "m.npz").direction("face_age", "texture")
     assert np.allclose(stored, d)
@@ -124,8 +124,9 @@ def test_projecting_the_training_faces_gives_their_stored_scores(twelve, tmp_pat
     for a, b in zip(again, built):
         assert all(abs(float(a[k]) - float(b[k])) < 1e-4 * max(1, abs(float(b[k]))) for k in a if k != "face")
     # A face of another layout is refused with one line, and nothing is written.
-    from facetex.template import Template, write_tem
-    from facetex.imageio import write_image
+    from facetex.types.template import Template
+    from facetex.io.tem import write_tem
+    from facetex.io.images import write_image
 
     write_image(tmp_path / "odd.png", np.zeros((60, 60, 3), np.float32))
     write_tem(tmp_path / "odd.tem", Template(np.random.default_rng(0).uniform(10, 50, (7, 2))))
@@ -179,8 +180,8 @@ def test_a_rendered_face_lands_where_it_was_asked_in_model_space(aged_model):
 
 
 def test_model_render_modes_and_sample_on_the_command_line(aged_model, tmp_path, capsys):
-    from facetex.face import read_face
-    from facetex.imageio import read_image
+    from facetex.io.faces import read_face
+    from facetex.io.images import read_image
 
     code, _, err = run(capsys, "model", "render", aged_model, "--shape-pc", "1=2", "--texture-pc", "2=-1", "-o",
                        tmp_path / "r.png")
@@ -217,7 +218,7 @@ def test_a_perceived_direction_pair_reads_the_asked_change(aged_model):
 
 
 def test_transform_along_a_model_direction_makes_faces_older(aged_model, london, tmp_path, capsys):
-    from facetex.face import read_face
+    from facetex.io.faces import read_face
 
     model = FaceModel.load(aged_model)
     subject = sorted(london.glob("*_03.jpg"))[20]  # not one of the twelve
@@ -243,8 +244,8 @@ def test_transform_along_a_model_direction_makes_faces_older(aged_model, london,
 @pytest.fixture(scope="module")
 def half_model(london):
     """A model of one half of the London set (every other face) with ages and sexes; the other half is new."""
-    from facetex.face import read_face
-    from facetex.model import build, read_covariates
+    from facetex.io.faces import read_face
+    from facetex.stats.model import build, read_covariates
 
     paths = sorted(london.glob("*_03.jpg"))
     model = build([read_face(p) for p in paths[0::2]])
@@ -258,8 +259,8 @@ def test_a_model_transform_is_as_clean_as_a_prototype_transform(half_model):
     """On a face of the other half: no halo, no ripples or smears (the change is the subject's own detail
     rescaled, not new structure), and the model's predictor reads the asked change. The engine of earlier
     versions (two faces rendered at the model's resolution) fails the ripple test: the negative control."""
-    from facetex.face import read_face
-    from facetex.transform import transform
+    from facetex.io.faces import read_face
+    from facetex.synthesis.transform import transform
     from studies.artefacts import measure, new_structure
 
     model, others = half_model
@@ -280,8 +281,8 @@ def test_a_model_transform_is_as_clean_as_a_prototype_transform(half_model):
 
 @pytest.mark.data
 def test_a_face_far_outside_the_model_is_refused_with_the_reason(half_model, tmp_path):
-    from facetex.errors import FacetexError
-    from facetex.face import read_face
+    from facetex.core.errors import FacetexError
+    from facetex.io.faces import read_face
 
     model, others = half_model
     s = read_face(others[0], load=True)

@@ -3,9 +3,9 @@
 import numpy as np
 import pytest
 
-from facetex import pca as pca_module
-from facetex.errors import FacetexError
-from facetex.pca import PCAModel
+from facetex.stats import pca as pca_module
+from facetex.core.errors import FacetexError
+from facetex.stats.pca import PCAModel
 
 
 def _planted(n=200, d=30, seed=0, sds=(10.0, 4.0, 1.5), noise=1e-3):

@@ -2,11 +2,12 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex import alignment as align
-from facetex.face import Face, read_face
-from facetex.prototype import average
-from facetex.template import Template, interocular_distance
-from facetex.errors import FacetexError
+from facetex.geometry import alignment as align
+from facetex.types.face import Face
+from facetex.io.faces import read_face
+from facetex.synthesis.prototype import average
+from facetex.types.template import Template, interocular_distance
+from facetex.core.errors import FacetexError
 
 
 def _face(img, pts):
@@ -98,7 +99,7 @@ def test_young_prototype_shape_matches_independent_gpa_and_ignores_order(young_p
 
 
 def test_tree_sum_keeps_order_and_a_balanced_shape():
-    from facetex.prototype import tree_sum
+    from facetex.synthesis.prototype import tree_sum
 
     assert tree_sum([], lambda a, b: a + b) is None
     for n in range(1, 40):
@@ -116,7 +117,7 @@ def test_tree_sum_keeps_order_and_a_balanced_shape():
 
 
 def test_an_average_in_chunks_is_the_same_whatever_the_threads_and_close_to_one_sum(monkeypatch):
-    import facetex.prototype as prototype
+    import facetex.synthesis.prototype as prototype
 
     rng = np.random.default_rng(3)
     pts = grid_points(60, 70)
@@ -130,7 +131,7 @@ def test_an_average_in_chunks_is_the_same_whatever_the_threads_and_close_to_one_
 
 
 def test_eight_bit_members_are_summed_as_they_are_and_agree_with_the_float_path(tmp_path):
-    from facetex.face import write_face
+    from facetex.io.faces import write_face
 
     pts = grid_points(60, 80)
     rng = np.random.default_rng(7)
@@ -147,8 +148,8 @@ def test_eight_bit_members_are_summed_as_they_are_and_agree_with_the_float_path(
 
 
 def test_texture_work_on_the_face_box_gives_the_whole_image_result_inside_the_face(young_faces, monkeypatch):
-    from facetex import prototype
-    from facetex.texture import inside_face
+    from facetex.synthesis import prototype
+    from facetex.texture.magnitudes import inside_face
 
     members = young_faces[:4]
     boxed = average(members, texture=True)

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from facetex.face import Face
-from facetex.layout import Layout
-from facetex.template import Line, Template
+from facetex.types.face import Face
+from facetex.types.layout import Layout
+from facetex.types.template import Line, Template
 
 SIZE = 240
 CENTRE = np.array([120.0, 116.0])
@@ -60,7 +60,7 @@ def _zones():
 
 
 def test_segment_finds_the_known_matte():
-    from facetex.regions import segment
+    from facetex.texture.regions import segment
 
     face = head()
     reg = segment(face.image, face.points, LAYOUT)
@@ -79,7 +79,7 @@ def _delta(out, subject, zone):
 
 @pytest.mark.parametrize("bald", [False, True], ids=["haired subject", "bald subject"])
 def test_each_region_changes_by_its_own_difference_and_the_backdrop_not_at_all(bald):
-    from facetex.transform import transform
+    from facetex.synthesis.transform import transform
 
     # The prototypes differ in skin, in hair and in backdrop (which must not reach the subject).
     p1 = head(skin=(0.75, 0.56, 0.46), hair=(0.20, 0.15, 0.12), backdrop=(0.70, 0.70, 0.72), seed=1)
@@ -100,9 +100,9 @@ def test_each_region_changes_by_its_own_difference_and_the_backdrop_not_at_all(b
 
 
 def test_a_prototype_carries_its_members_regions_in_its_png(tmp_path):
-    from facetex.face import read_face, write_face
-    from facetex.prototype import average
-    from facetex.regions import CHANGED, prototype_colours
+    from facetex.io.faces import read_face, write_face
+    from facetex.synthesis.prototype import average
+    from facetex.texture.regions import CHANGED, prototype_colours
 
     # Members with hair out to different radii: the hair's extent in the prototype is a fraction.
     members = [head(hair_radius=r, seed=k) for k, r in enumerate((R_HAIR - 12, R_HAIR, R_HAIR + 6, R_HAIR))]
@@ -119,15 +119,15 @@ def test_a_prototype_carries_its_members_regions_in_its_png(tmp_path):
     assert rc.weight[y, x, 1] == pytest.approx(0.75, abs=0.1)
     assert np.abs(rc.colour[y, x, 1] - HAIR).max() < 0.03
     # A crop (any change of the pixels) drops what described the old ones.
-    from facetex.geometry import crop
+    from facetex.geometry.affine import crop
 
     assert crop(proto, 10, 10, 200, 200).regions is None
 
 
 def test_damaged_regions_in_a_png_are_estimated_again(tmp_path):
-    from facetex.face import read_face, write_face
-    from facetex.imageio import with_png_chunk
-    from facetex.regions import REGIONS_CHUNK, prototype_colours
+    from facetex.io.faces import read_face, write_face
+    from facetex.io.images import with_png_chunk
+    from facetex.texture.regions import REGIONS_CHUNK, prototype_colours
 
     face = head()
     write_face(tmp_path / "p.png", face)

@@ -1,8 +1,9 @@
 import numpy as np
 import pytest
 
-from facetex.errors import FacetexError
-from facetex.template import Line, Template, format_tem, parse_tem, read_tem, write_tem
+from facetex.core.errors import FacetexError
+from facetex.types.template import Line, Template
+from facetex.io.tem import format_tem, parse_tem, read_tem, write_tem
 
 GOOD = "3\n1.5\t2.0\n3.0\t4.25\n5\t6\n2\n0\n2\n0 1\n1\n3\n0 1 2\n"
 
@@ -87,7 +88,7 @@ STYLES = {
 
 @pytest.mark.parametrize("style", list(STYLES))
 def test_other_labs_tem_files_round_trip_byte_for_byte(tmp_path, style):
-    from facetex.template import format_tem, parse_tem
+    from facetex.io.tem import format_tem, parse_tem
 
     text = STYLES[style]
     src = tmp_path / "in.tem"

@@ -2,15 +2,14 @@ import cv2
 import numpy as np
 
 from conftest import grid_points
-from facetex.face import Face
-from facetex.layout import layout_for
-from facetex.options import TextureOptions
-from facetex.prototype import average
-from facetex.template import Template
-from facetex.texture import (face_mask, inside_face, luminance, match_texture, mean_in_mask,
-                             smoothed_magnitudes, texture_profile)
-from facetex.transform import transform
-from facetex.warp import Mesh
+from facetex.types.face import Face
+from facetex.types.layout import layout_for
+from facetex.types.options import TextureOptions
+from facetex.synthesis.prototype import average
+from facetex.types.template import Template
+from facetex.texture.magnitudes import face_mask, inside_face, luminance, match_texture, mean_in_mask, smoothed_magnitudes, texture_profile
+from facetex.synthesis.transform import transform
+from facetex.geometry.warp import Mesh
 
 ABSOLUTE = TextureOptions(mode="absolute")
 
@@ -120,7 +119,7 @@ def test_textured_young_prototype_matches_its_members(young_faces, prototypes):
 
 
 def test_real_prototypes_restore_inside_the_hull_not_on_the_hair_beyond_it(prototypes):
-    from facetex.texture import feather_width
+    from facetex.texture.magnitudes import feather_width
 
     for name in ("young", "old"):
         plain, textured = prototypes[name], prototypes[name + "_textured"]
@@ -146,8 +145,8 @@ def _sigma_inside(image, template, levels=3):
 
 def _carried_sigma(result, face, levels=3):
     """``face``'s own magnitudes carried into ``result``'s shape (as transforms measure them), inside the face."""
-    from facetex.texture import warped_magnitudes
-    from facetex.wavelet import default_levels
+    from facetex.texture.magnitudes import warped_magnitudes
+    from facetex.texture.wavelet import default_levels
 
     mesh = Mesh(result.template.points, result.image.shape[:2])
     mapx, mapy = mesh.maps(mesh.source_vertices(face.points))
@@ -227,7 +226,7 @@ def _fields(seed, shapes=((32, 32), (16, 16))):
 
 
 def test_texture_targets_known_answers():
-    from facetex.texture import add_target, blend_target, shift_target
+    from facetex.texture.magnitudes import add_target, blend_target, shift_target
 
     cur, src, dst = _fields(0), _fields(1), _fields(2)
     close = lambda a, b, tol: all(np.allclose(x, y, rtol=tol, atol=1e-7) for pa, pb in zip(a, b) for x, y in zip(pa, pb))
@@ -274,8 +273,8 @@ def test_equal_prototypes_and_opposite_amounts_on_images():
 
 
 def test_magnitudes_carried_by_a_warp_match_the_moved_image_and_lose_no_detail():
-    from facetex.texture import warped_magnitudes
-    from facetex.warp import remap
+    from facetex.texture.magnitudes import warped_magnitudes
+    from facetex.geometry.warp import remap
 
     rng = np.random.default_rng(5)
     img = cv2.GaussianBlur(rng.random((128, 128)).astype(np.float32), (0, 0), 0.7)
@@ -299,7 +298,7 @@ def test_magnitudes_carried_by_a_warp_match_the_moved_image_and_lose_no_detail()
 
 
 def test_gains_are_smoothed_in_log_and_exact_where_nothing_changes():
-    from facetex.texture import EPS, gain
+    from facetex.texture.magnitudes import EPS, gain
 
     rng = np.random.default_rng(2)
     sigma = rng.uniform(0.001, 0.01, (40, 40)).astype(np.float32)
@@ -313,7 +312,7 @@ def test_gains_are_smoothed_in_log_and_exact_where_nothing_changes():
 
 
 def test_half_octave_magnitudes_carried_by_the_identity_are_those_of_the_resampled_image():
-    from facetex.texture import carried_magnitudes, half_octave
+    from facetex.texture.magnitudes import carried_magnitudes, half_octave
 
     img = _lines_image(np.random.default_rng(8), 128, (8, 120), 60)[:, :96]
     gy, gx = np.mgrid[0:128, 0:96].astype(np.float32)
@@ -326,7 +325,7 @@ def test_half_octave_magnitudes_carried_by_the_identity_are_those_of_the_resampl
 
 
 def test_the_half_octave_stage_holds_the_texture_between_the_octaves():
-    from facetex.texture import half_octave
+    from facetex.texture.magnitudes import half_octave
 
     rng = np.random.default_rng(7)
     subject = _lines_image(rng, 128, (8, 120), 60)
@@ -352,7 +351,7 @@ def test_the_half_octave_stage_holds_the_texture_between_the_octaves():
 
 
 def test_the_mean_step_brings_each_subbands_mean_log_magnitude_to_its_target():
-    from facetex.texture import EPS, mean_gain
+    from facetex.texture.magnitudes import EPS, mean_gain
 
     rng = np.random.default_rng(11)
     subject = _lines_image(rng, 128, (8, 120), 60)

@@ -4,8 +4,8 @@ import cv2
 import numpy as np
 import pytest
 
-from facetex import wavelet
-from facetex.texture import half_octave, smoothed_magnitudes
+from facetex.texture import wavelet
+from facetex.texture.magnitudes import half_octave, smoothed_magnitudes
 
 
 @pytest.fixture(scope="module")

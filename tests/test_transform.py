@@ -2,10 +2,10 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex import alignment as align
-from facetex.face import Face
-from facetex.template import Template
-from facetex.transform import transform, transformed_shape
+from facetex.geometry import alignment as align
+from facetex.types.face import Face
+from facetex.types.template import Template
+from facetex.synthesis.transform import transform, transformed_shape
 
 
 def _face(img, pts):
@@ -36,7 +36,7 @@ def test_equal_prototypes_change_nothing():
 
 
 def test_shared_read_only_prototypes_are_analysed_once_and_give_the_same_result():
-    from facetex import texture
+    from facetex.texture import magnitudes as texture
 
     pts = grid_points(96, 128)
     rng = np.random.default_rng(4)
@@ -101,7 +101,7 @@ def test_transform_moves_points_and_pixels_together():
     # the pixel that was at the subject's point 12 is now at the new point 12
     x0, y0 = pts[12]
     x1, y1 = out.template.points[12]
-    from facetex.warp import remap
+    from facetex.geometry.warp import remap
     before = remap(img, np.float32([[x0]]), np.float32([[y0]]))
     after = remap(out.image, np.float32([[x1]]), np.float32([[y1]]))
     assert np.abs(before - after).max() < 0.02
@@ -110,7 +110,7 @@ def test_transform_moves_points_and_pixels_together():
 def _inside_hull(pts, size, grow=0.0):
     import cv2
 
-    from facetex.masks import outlines_alpha
+    from facetex.geometry.masks import outlines_alpha
 
     hull = cv2.convexHull(np.asarray(pts, np.float32), returnPoints=False).ravel()
     return outlines_alpha(pts, [hull], size, smooth=False, expand=grow) > 0
@@ -125,8 +125,8 @@ def test_the_head_region_leaves_the_background_exactly_alone():
     p2 = _face(smooth_image(h, w, 2), pts * 1.04 - 2 + rng.normal(0, 1.5, pts.shape))
     out = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0)
     whole = transform(subject, p1, p2, shape=1.0, colour=1.0, texture=1.0, region="all")
-    from facetex.layout import face_scale
-    from facetex.transform import HEAD_FEATHER, HEAD_GROW
+    from facetex.types.layout import face_scale
+    from facetex.synthesis.transform import HEAD_FEATHER, HEAD_GROW
 
     far = ~_inside_hull(np.vstack([pts, out.points]), (h, w),
                         (HEAD_GROW + HEAD_FEATHER) * face_scale(pts, None) + 1)
@@ -140,8 +140,8 @@ def test_the_head_region_leaves_the_background_exactly_alone():
 @pytest.mark.data
 def test_transforms_leave_the_background_of_every_london_face_alone(london, prototypes):
     """Outside the hull of all template points grown by 0.3 IPD: mean change <= 1 grey level."""
-    from facetex.face import read_face
-    from facetex.imageio import to_uint8
+    from facetex.io.faces import read_face
+    from facetex.io.images import to_uint8
 
     young, old = prototypes["young_textured"], prototypes["old_textured"]
     worst = 0.0
@@ -162,8 +162,8 @@ def test_transforms_leave_the_background_of_every_london_face_alone(london, prot
 def test_the_head_mask_does_not_change_the_face(london, prototypes):
     """Confining a transform to the head's box and mask changes nothing in the face (regions aside: they
     change the face's rim by design, see the next test)."""
-    from facetex.face import read_face
-    from facetex.texture import face_mask
+    from facetex.io.faces import read_face
+    from facetex.texture.magnitudes import face_mask
 
     s = read_face(london / "001_03.jpg", load=True)
     young, old = prototypes["young_textured"], prototypes["old_textured"]
@@ -181,9 +181,9 @@ def test_regions_leave_the_face_proper_as_eq5_has_it(london, prototypes):
     difference by class starts towards the outline."""
     import cv2
 
-    from facetex.face import read_face
-    from facetex.layout import face_scale
-    from facetex.transform import INTERIOR
+    from facetex.io.faces import read_face
+    from facetex.types.layout import face_scale
+    from facetex.synthesis.transform import INTERIOR
 
     s = read_face(london / "036_03.jpg", load=True)
     young, old = prototypes["young_textured"], prototypes["old_textured"]

@@ -15,17 +15,18 @@ import numpy as np
 import pytest
 
 import training_templates
-from facetex.errors import FacetexError
-from facetex.face import Face, read_face
-from facetex.geometry import align, align_faces, crop, pad, resize, rotate
-from facetex.imageio import to_uint8
-from facetex.layout import load_layout
-from facetex.masks import mask, region_alpha, smooth_outline
-from facetex.mirror import mirror, symmetric_shape, symmetrise, symmetry_axis
-from facetex.morph import caricature, continuum, loop, morph
-from facetex.options import TextureOptions, WarpOptions
-from facetex.template import Template
-from facetex.texture import face_mask, luminance, mean_in_mask, smoothed_magnitudes
+from facetex.core.errors import FacetexError
+from facetex.types.face import Face
+from facetex.io.faces import read_face
+from facetex.geometry.affine import align, align_faces, crop, pad, resize, rotate
+from facetex.io.images import to_uint8
+from facetex.types.layout import load_layout
+from facetex.geometry.masks import mask, region_alpha, smooth_outline
+from facetex.synthesis.mirror import mirror, symmetric_shape, symmetrise, symmetry_axis
+from facetex.synthesis.morph import caricature, continuum, loop, morph
+from facetex.types.options import TextureOptions, WarpOptions
+from facetex.types.template import Template
+from facetex.texture.magnitudes import face_mask, luminance, mean_in_mask, smoothed_magnitudes
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "tests" / "data" / "tiny_layout.json"
@@ -172,9 +173,9 @@ def test_continuum_midpoint_keeps_texture_a_plain_blend_loses():
     inside = face_mask(plain.template, plain.size, plain.layout) > 0.99
     sig = lambda img: mean_in_mask(smoothed_magnitudes(luminance(img)), inside.astype(np.float32))[:2].mean()
     # eq. 7: the target is the mean of the two faces' magnitudes, carried into the mid-way shape
-    from facetex.texture import carried_magnitudes
-    from facetex.warp import Mesh
-    from facetex.wavelet import default_levels
+    from facetex.texture.magnitudes import carried_magnitudes
+    from facetex.geometry.warp import Mesh
+    from facetex.texture.wavelet import default_levels
 
     mesh = Mesh(plain.points, plain.size)
 
@@ -197,7 +198,7 @@ def test_loop_visits_every_face_once():
 
 
 def test_caricature_moves_away_from_the_norm(any_face):
-    from facetex.alignment import fit_onto
+    from facetex.geometry.alignment import fit_onto
 
     norm = symmetrise(any_face, 1.0, 1.0)  # a different face of the same layout
     k = 0.5
@@ -318,7 +319,7 @@ def test_options_are_validated_by_the_api():
     with pytest.raises(FacetexError, match="densify"):
         WarpOptions(densify=-1)
     face = tiny_face()
-    from facetex.transform import transform
+    from facetex.synthesis.transform import transform
 
     with pytest.raises(FacetexError, match="shape amount"):
         transform(face, face, face, shape=float("inf"))

@@ -3,8 +3,8 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex.template import Line
-from facetex.warp import Mesh, densify, warp
+from facetex.types.template import Line
+from facetex.geometry.warp import Mesh, densify, warp
 
 
 def test_warp_to_own_points_is_identity():

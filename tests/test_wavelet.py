@@ -2,7 +2,7 @@ import cv2
 import numpy as np
 import pytest
 
-from facetex import wavelet as W
+from facetex.texture import wavelet as W
 
 SIZES = [(64, 64), (65, 47), (47, 65), (256, 256), (1350, 1350)]
 

@@ -21,8 +21,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from facetex.alignment import fit_onto, procrustes  # noqa: E402
-from facetex.template import read_tem  # noqa: E402
+from facetex.geometry.alignment import fit_onto, procrustes  # noqa: E402
+from facetex.io.tem import read_tem  # noqa: E402
 
 OUT = ROOT / "training_templates"
 
@@ -134,10 +134,11 @@ def _dumps(obj: dict) -> str:
 
 def build_demo(size: int = 600) -> None:
     """Young (age <= 22) and old (age >= 35) prototypes, about ``size`` px, untextured and textured."""
-    from facetex.face import downscale, read_face
-    from facetex.imageio import write_image
-    from facetex.prototype import average
-    from facetex.template import write_tem
+    from facetex.types.face import downscale
+    from facetex.io.faces import read_face
+    from facetex.io.images import write_image
+    from facetex.synthesis.prototype import average
+    from facetex.io.tem import write_tem
 
     ages = london_ages()
     groups = {"young": [i for i, a in ages.items() if a <= 22], "old": [i for i, a in ages.items() if a >= 35]}
@@ -158,7 +159,7 @@ def build_asm() -> None:
     import time
 
     import asm
-    from facetex.face import read_face
+    from facetex.io.faces import read_face
 
     faces = [read_face(data_dir() / f"{i}_03.jpg") for i in london_ids()]
     t0 = time.perf_counter()

@@ -17,13 +17,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from facetex.demo import demo_subject, shipped_prototype  # noqa: E402
-from facetex.figures import contact_sheet, draw_template, label_image  # noqa: E402
-from facetex.geometry import align, crop, rotate  # noqa: E402
-from facetex.imageio import write_image  # noqa: E402
-from facetex.masks import mask  # noqa: E402
-from facetex.mirror import mirror, symmetrise  # noqa: E402
-from facetex.morph import caricature, continuum  # noqa: E402
+from facetex.cli.demo import demo_subject, shipped_prototype  # noqa: E402
+from facetex.figures.draw import contact_sheet, draw_template, label_image  # noqa: E402
+from facetex.geometry.affine import align, crop, rotate  # noqa: E402
+from facetex.io.images import write_image  # noqa: E402
+from facetex.geometry.masks import mask  # noqa: E402
+from facetex.synthesis.mirror import mirror, symmetrise  # noqa: E402
+from facetex.synthesis.morph import caricature, continuum  # noqa: E402
 
 
 def build_verbs() -> Path:

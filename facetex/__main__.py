@@ -1,0 +1,7 @@
+"""``python -m facetex``: the command line."""
+
+import sys
+
+from facetex.cli import main
+
+sys.exit(main())

@@ -1,0 +1,1 @@
+"""Foundations: errors, parallel work, progress, atomic file writes (layer 1)."""

@@ -1,0 +1,1 @@
+"""The browser editor (a front end, layer 9)."""

@@ -1,0 +1,1 @@
+"""Figures: template overlays, labels, contact sheets and charts (layer 5)."""

@@ -1,0 +1,1 @@
+"""Geometry: alignment, warps, masks, affine image operations (layer 4)."""

@@ -1,0 +1,178 @@
+"""Faces from files and back: an image with its ``.tem`` beside it, one or many.
+
+- :func:`read_face`: one face (the template read and checked now, the pixels when needed);
+- :func:`expand_inputs`, :func:`read_faces`: paths, folders standing for their images, a
+  file named twice kept once; bad faces collected, then skipped or refused all at once;
+- :func:`write_face`: an image and its ``.tem`` as one unit.
+"""
+
+from __future__ import annotations
+
+import os
+import sys
+from pathlib import Path
+from typing import Callable, Iterable
+
+import numpy as np
+
+from facetex.core.errors import FacetexError
+from facetex.io.images import read_image, read_image_cached, read_image_native
+from facetex.io.tem import read_tem, tem_path_for
+from facetex.types.face import Face, check_face_size, check_points
+from facetex.types.layout import Layout, load_layout
+
+
+def image_size(path: str | os.PathLike) -> tuple[int, int]:
+    """``(height, width)`` of an image file from its header, without decoding.
+
+    Also refuses, cheaply, what would fail later: an image over the size
+    limit, and a truncated or damaged PNG or JPEG (about 1 ms a face).
+    """
+    import io
+
+    from facetex.io.images import check_size, check_structure, header_size
+    from facetex.core.files import read_bytes
+
+    path = Path(path)
+    data = read_bytes(path)
+    if not data:
+        raise FacetexError("image file is empty", path)
+    size = header_size(io.BytesIO(data))
+    if size is None:  # not a format Pillow knows: decode it
+        return read_image(path).shape[:2]
+    check_size(size, path)
+    check_structure(data, path)
+    return size
+
+
+def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None = None,
+              *, load: bool = False, layout: Layout | str | os.PathLike | None = None) -> Face:
+    """A :class:`Face` from an image file and its ``.tem`` (default: beside the image).
+
+    The template is read and checked against the image size now; the pixels
+    are read now only if ``load`` is true, otherwise when first needed.
+    ``layout`` (a :class:`Layout`, a shipped name or a layout file) is the
+    template's layout; by default the shipped one with that many points.
+    Raises :class:`FacetexError` naming the file at fault.
+    """
+    lay = None if layout is None else load_layout(layout)
+    image_path = Path(image_path)
+    tem_path = tem_path_for(image_path) if tem_path is None else Path(tem_path)
+    if not image_path.exists():
+        raise FacetexError("image not found", image_path)
+    if not tem_path.exists():
+        raise FacetexError(f"no template beside the image (expected {tem_path.name})", image_path)
+    template = read_tem(tem_path)
+    if lay is not None and lay.n_points != template.n_points:
+        raise FacetexError(f"template has {template.n_points} points but the layout {lay.name} has "
+                           f"{lay.n_points}", tem_path)
+    if load:
+        img = read_image(image_path)
+        check_face_size(img.shape[:2], image_path)
+        check_points(template, img.shape[:2], tem_path)
+        return Face(template, img, image_path, layout=lay)
+    size = image_size(image_path)
+    check_face_size(size, image_path)
+    check_points(template, size, tem_path)
+    return Face(template, None, image_path, size, lay, reader=read_pixels)
+
+
+def read_pixels(path: Path, native: bool = False) -> np.ndarray:
+    """The reader of faces from files: :func:`~facetex.io.images.read_image_cached`, or with ``native``
+    :func:`~facetex.io.images.read_image_native` (an 8-bit file stays uint8, uncached)."""
+    return read_image_native(path) if native else read_image_cached(path)
+
+
+def write_face(image_path: str | os.PathLike, face: Face) -> None:
+    """Write ``face`` as an image and its ``.tem`` beside it (same stem), as one unit.
+
+    Both files appear together or not at all (:func:`~facetex.core.files.atomic_write_files`).
+    """
+    from facetex.core.files import atomic_write_files
+    from facetex.io.images import check_image_name, encode_image
+    from facetex.io.tem import format_tem
+
+    image_path = Path(image_path)
+    if not np.isfinite(face.template.points).all():
+        raise FacetexError("refusing to write non-finite point coordinates", tem_path_for(image_path))
+    chunks = {}
+    if face.regions is not None:  # a prototype's member regions travel inside its PNG
+        from facetex.texture.regions import REGIONS_CHUNK
+
+        chunks[REGIONS_CHUNK] = face.regions.to_bytes()
+    data = encode_image(face.pixels(), check_image_name(image_path), chunks)
+    atomic_write_files({image_path: data, tem_path_for(image_path): format_tem(face.template).encode("utf-8")})
+
+
+IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
+
+
+def folder_images(folder: Path, with_template: bool = False) -> list[Path]:
+    """The images in ``folder`` (sorted, hidden files left out; with a ``.tem`` beside them, if asked)."""
+    return sorted(q for q in Path(folder).iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
+                  and not q.name.startswith(".") and (not with_template or tem_path_for(q).exists()))
+
+
+def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = False,
+                  warn: Callable[[str], None] | None = None) -> list[Path]:
+    """Paths as given, each folder replaced by its images (sorted; with a ``.tem`` beside, if asked).
+
+    A file named twice is kept once (``warn`` is told).
+    """
+    out, seen = [], set()
+    for p in map(Path, paths):
+        if p.is_dir():
+            found = folder_images(p, with_template)
+            if not found:
+                raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images", p)
+        else:
+            found = [p]
+        for q in found:
+            key = _key(q)
+            if key in seen:
+                if warn:
+                    warn(f"{q}: listed more than once; used once")
+                continue
+            seen.add(key)
+            out.append(q)
+    return out
+
+
+def _key(p: Path) -> str:
+    try:
+        return str(p.resolve())
+    except OSError:
+        return str(p.absolute())
+
+
+def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, layout=None,
+               warn: Callable[[str], None] | None = None):
+    """The :class:`~facetex.types.face.Face` of every input (templates read and checked, pixels on disk).
+
+    With ``skip_bad`` every bad face is reported through ``warn`` and left
+    out. Otherwise one bad face raises its own :class:`FacetexError`; several
+    are each reported, then one error says how many.
+    """
+    from facetex.io.faces import read_face
+
+    warn = warn or _stderr
+    paths = expand_inputs(paths, with_template=True, warn=warn)
+    faces, bad = [], []
+    for p in paths:
+        try:
+            faces.append(read_face(p, layout=layout))
+        except FacetexError as exc:
+            bad.append(exc)
+            if skip_bad:
+                warn(f"skipped: {exc}")
+    if bad and not skip_bad:
+        if len(bad) == 1:
+            raise FacetexError(f"{bad[0].reason} (pass --skip-bad to go on without it)", bad[0].path)
+        for exc in bad:
+            warn(f"error: {exc}")
+        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
+    return faces
+
+
+def _stderr(line: str) -> None:
+    print(f"facetex: {line}", file=sys.stderr)

@@ -1,0 +1,1 @@
+"""Statistics: PCA and the statistical face model (layer 5)."""

@@ -1,0 +1,1 @@
+"""Face operations: prototypes, transforms, morphs and caricatures, mirror and symmetrise (layer 5)."""

@@ -1,0 +1,1 @@
+"""Texture: the wavelet pyramid, smoothed magnitudes and their rescaling, soft regions (layer 4)."""

@@ -1,0 +1,1 @@
+"""Data types: templates, layouts, faces and option objects (layer 2)."""
