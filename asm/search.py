@@ -31,10 +31,9 @@ from facetex.geometry import alignment as align
 from .appearance import normals, profiles_1d, profiles_2d
 from .descriptors import RegressionModel, capped, orientation_channels, orientation_votes
 from .frame import canonical_image, from_canonical, grey_pyramid, to_canonical
-from .model import ASMModel
 
 
-def initial_pose(model: ASMModel, centre: np.ndarray, width: float, angle: float = 0.0):
+def initial_pose(model, centre: np.ndarray, width: float, angle: float = 0.0):
     """Pose (model units -> image pixels) from a detector box: centre, width and roll (radians)."""
     c, s = math.cos(angle), math.sin(angle)
     R = np.array([[c, -s], [s, c]])
@@ -43,13 +42,13 @@ def initial_pose(model: ASMModel, centre: np.ndarray, width: float, angle: float
     return A, t
 
 
-def pose_from_pupils(model: ASMModel, pupils: np.ndarray):
+def pose_from_pupils(model, pupils: np.ndarray):
     """Pose that puts the mean shape's pupils on the given ``(2, 2)`` (x, y) pupil positions."""
     i, j = model.layout.pupils
     return align.similarity_fit(model.shape.mean[[i, j]], np.asarray(pupils, dtype=np.float64))
 
 
-def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray,
+def suggest(model, level: int, canon: np.ndarray, points_c: np.ndarray,
             regressor=None, channels=None, keep: dict | None = None) -> tuple[np.ndarray, np.ndarray]:
     """Best nearby position of every point in the canonical frame, and its cost.
 
@@ -91,7 +90,7 @@ def suggest(model: ASMModel, level: int, canon: np.ndarray, points_c: np.ndarray
     return out, cost
 
 
-def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None,
+def search(model, image: np.ndarray, pose, pyramid: list | None = None,
            levels: range | None = None, state: dict | None = None) -> tuple[np.ndarray, float]:
     """Fit the model from ``pose``; returns the ``(n, 2)`` points (image pixels) and the final mean cost.
 
@@ -126,7 +125,7 @@ def search(model: ASMModel, image: np.ndarray, pose, pyramid: list | None = None
     return points, mean_cost
 
 
-def refine(model: ASMModel, canon: np.ndarray, frame_pose, points: np.ndarray, seen: dict) -> np.ndarray:
+def refine(model, canon: np.ndarray, frame_pose, points: np.ndarray, seen: dict) -> np.ndarray:
     """The refining cascade from the shape-model fit ``points`` (``(n, 2)`` x, y image pixels).
 
     Every stage reads the finest level's last frame (``canon``, taken at

@@ -15,7 +15,7 @@
 4. The face detector run on every training image -> the average relation
    between the detector's box and the true pose (scale and offset), used to
    initialise the search.
-5. The fit-quality score (:func:`asm.quality.calibrate`): models of half the
+5. The fit-quality score (:func:`asm.calibrate.calibrate`): models of half the
    faces, assembled from the same pass (its descriptors, half its cascade
    frames, its detections; only the regressions are solved again), fit the
    other half.
@@ -133,7 +133,8 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
     per_face = list(track(imap(descriptors, enumerate(faces), workers), len(faces), "train", progress))
     quality = settings.quality_folds >= 2 and len(faces) >= 4 * settings.quality_folds
     if quality:
-        from .quality import calibrate, fold_split
+        from .calibrate import calibrate
+        from .quality import fold_split
         splits = fold_split(len(faces), settings.quality_folds)
     # The cascade of the full model and those of the half-models that learn the quality score are
     # trained together: every stage's orientation channels of a frame serve them all.

@@ -50,7 +50,7 @@ def _inputs(folder):
     (["mirror"], mirror),
     (["symmetrise", "--shape", "1", "--colour", "0.5"], lambda f: symmetrise(f, 1.0, 0.5)),
     (["mask", "--regions", "face", "--fill", "black"], lambda f: mask(f, ["face"], fill="black")),
-    (["crop", "--box=-10,5,150,160"], lambda f: crop(f, -10, 5, 150, 160)),
+    (["crop", "--box=-10,5,150,160"], lambda f: crop(f, (-10, 5, 150, 160))),
     (["rotate", "--degrees", "12", "--about", "face"], lambda f: rotate(f, 12, "face")),
     (["align", "--to", "60,80,140,80", "--size", "200,240"],
      lambda f: align(f, to=[(60, 80), (140, 80)], size=(240, 200))),

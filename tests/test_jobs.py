@@ -197,7 +197,7 @@ output = "g"
 """)
     code, _, err = run(capsys, "run", tmp_path / "job.toml")
     assert code == 1 and "Traceback" not in err
-    for needle in ("frobnicate", "missing.png", "no template", "colour_of_mask", "shape amount", "matches no image",
+    for needle in ("frobnicate", "missing.png", "no template", "colour_of_mask", "shape: must be a finite number", "matches no image",
                    "overwrite an input", "circle", "nosuchstep", "eq9"):
         assert needle in err, needle
     assert "10 problems" in err or "11 problems" in err or "12 problems" in err
@@ -325,7 +325,7 @@ texture = true
         code, _, err = run(capsys, "run", job, "-o", tmp_path / "dask", "--scheduler", cluster.scheduler_address)
         ran = set(cluster.scheduler.task_prefixes)
     assert code == 0, err
-    assert {"sum_chunk", "combine_sums", "run_item"} <= ran, ran  # the average was a map-reduce on the workers
+    assert {"sum_chunk", "combine_sums", "run_remote"} <= ran, ran  # the average was a map-reduce on the workers
     assert tree(tmp_path / "dask") == tree(tmp_path / "local") and len(tree(tmp_path / "local")) == 10
     # and the job's average is the API's, summed the same way
     from facetex.io.images import read_image

@@ -231,7 +231,7 @@ def test_transform_along_a_model_direction_makes_faces_older(aged_model, london,
         assert code == 0, err
         ages[amount] = model.measure("face_age", read_face(out))
     assert ages["+10"] - before > 2 and before - ages["-10"] > 2, (before, ages)
-    for argv, needle in ((["--model", aged_model], "needs --along"),
+    for argv, needle in ((["--model", aged_model], "--along: a transform with a model needs a direction"),
                          (["--model", aged_model, "--along", "height=+3"], "no 'height' direction"),
                          (["--model", aged_model, "--along", "face_age"], "COVARIATE=AMOUNT"),
                          (["--model", aged_model, "--along", "face_age=1", "--from", subject], "not both"),

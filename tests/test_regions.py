@@ -121,7 +121,7 @@ def test_a_prototype_carries_its_members_regions_in_its_png(tmp_path):
     # A crop (any change of the pixels) drops what described the old ones.
     from facetex.geometry.affine import crop
 
-    assert crop(proto, 10, 10, 200, 200).regions is None
+    assert crop(proto, (10, 10, 200, 200)).regions is None
 
 
 def test_damaged_regions_in_a_png_are_estimated_again(tmp_path):

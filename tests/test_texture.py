@@ -11,7 +11,6 @@ from facetex.texture.magnitudes import face_mask, inside_face, luminance, match_
 from facetex.synthesis.transform import transform
 from facetex.geometry.warp import Mesh
 
-ABSOLUTE = TextureOptions(mode="absolute")
 
 
 def _lines_image(rng, size=256, region=(64, 192), n=40):
@@ -39,7 +38,7 @@ def test_synthetic_lines_lose_texture_in_a_blend_and_eq8_restores_it():
     sig = lambda img: mean_in_mask(smoothed_magnitudes(luminance(img)), region)
     members_mean = np.mean([sig(m) for m in members], axis=0)
     plain = average(faces)
-    textured = average(faces, texture=True, texture_options=TextureOptions(mask=None))
+    textured = average(faces, texture=True, texture_mask=None)
     r_plain = sig(plain.image) / members_mean
     r_tex = sig(textured.image) / members_mean
     assert len(r_plain) >= 3 and (r_plain[:3] <= 0.5).all(), r_plain
@@ -50,7 +49,7 @@ def test_constant_images_stay_constant_and_finite():
     pts = grid_points(64, 64)
     faces = [Face(Template(pts), np.full((64, 64, 3), v, np.float32)) for v in (0.2, 0.4)]
     for mask in ("face", None):
-        out = average(faces, texture=True, texture_options=TextureOptions(mask=mask))
+        out = average(faces, texture=True, texture_mask=mask)
         assert np.isfinite(out.image).all() and np.allclose(out.image, 0.3, atol=1e-5)
 
 
@@ -66,7 +65,7 @@ def test_rgb_channels_mode_rescales_each_channel():
     pts = grid_points(256, 256)
     members = [_lines_image(rng) * np.array([1.0, 0.8, 0.6], np.float32) for _ in range(8)]
     out = average([Face(Template(pts), m) for m in members], texture=True,
-                  texture_options=TextureOptions(mask=None, channels="rgb"))
+                  texture_mask=None, texture_channels="rgb")
     plain = average([Face(Template(pts), m) for m in members])
     for c in range(3):
         s_out = smoothed_magnitudes(out.image[:, :, c])[0][0].mean()
@@ -158,7 +157,7 @@ def _carried_sigma(result, face, levels=3):
 def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, prototypes):
     subject = Face(young_faces[0].template, young_faces[0].pixels())
     src, dst = prototypes["young_textured"], prototypes["old"]  # old prototype: smooth
-    res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
+    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
     want = _carried_sigma(res, dst)
     got = _sigma_inside(res.image, res.template)
     before = _sigma_inside(transform(subject, src, dst, texture=0).image, res.template)
@@ -168,7 +167,7 @@ def test_absolute_texture_transform_towards_a_smooth_destination(young_faces, pr
 
 def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prototypes):
     subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
-    res = transform(subject, src, dst, texture=1.0, texture_options=ABSOLUTE)
+    res = transform(subject, src, dst, texture=1.0, texture_mode="absolute")
     want = _carried_sigma(res, dst)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / want - 1) <= 0.15).all(), got / want
@@ -177,7 +176,7 @@ def test_absolute_texture_transform_of_a_smooth_face_towards_a_textured_one(prot
 def test_texture_works_with_colour_amount_zero(prototypes):
     subject, src, dst = prototypes["young"], prototypes["young"], prototypes["old_textured"]
     plain = transform(subject, src, dst, colour=0, texture=0)
-    tex = transform(subject, src, dst, colour=0, texture=1.0, texture_options=ABSOLUTE)
+    tex = transform(subject, src, dst, colour=0, texture=1.0, texture_mode="absolute")
     assert (_sigma_inside(tex.image, tex.template) > 1.5 * _sigma_inside(plain.image, plain.template)).all()
 
 
@@ -186,14 +185,13 @@ def test_relative_texture_adds_the_group_difference(young_faces, prototypes):
     # textured by about sigma(old) / sigma(young) in the new shape.
     subject = Face(young_faces[3].template, young_faces[3].pixels())
     src, dst = prototypes["young_textured"], prototypes["old_textured"]
-    relative = TextureOptions(mode="relative")
-    res = transform(subject, src, dst, texture=1.0, texture_options=relative)
+    res = transform(subject, src, dst, texture=1.0, texture_mode="relative")
     s_here = _carried_sigma(res, subject)
     ratio = _carried_sigma(res, dst) / _carried_sigma(res, src)
     got = _sigma_inside(res.image, res.template)
     assert (np.abs(got / (s_here * ratio) - 1) <= 0.15).all(), got / (s_here * ratio)
     # and the amount scales it in log-magnitude: -1 goes the other way
-    rev = transform(subject, src, dst, texture=-1.0, texture_options=relative)
+    rev = transform(subject, src, dst, texture=-1.0, texture_mode="relative")
     assert (_sigma_inside(rev.image, rev.template) < got).all()
 
 
@@ -265,9 +263,8 @@ def test_equal_prototypes_and_opposite_amounts_on_images():
     # less well (0.28 of the move here): where its target cannot be reached (texture asked for where the
     # subject has none for a gain to amplify, or a magnitude taken to zero) the way back does not retrace it.
     for mode, tolerance in (("relative", 0.25), ("additive", 0.4)):
-        opts = TextureOptions(mode=mode)
-        up = transform(subject, other, proto, shape=0, colour=0, texture=0.8, region="all", texture_options=opts)
-        back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all", texture_options=opts)
+        up = transform(subject, other, proto, shape=0, colour=0, texture=0.8, region="all", texture_mode=mode)
+        back = transform(up, other, proto, shape=0, colour=0, texture=-0.8, region="all", texture_mode=mode)
         moved = np.abs(up.image - subject.image).mean()
         assert moved > 5e-3 and np.abs(back.image - subject.image).mean() < tolerance * moved, mode
 

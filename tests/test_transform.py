@@ -36,7 +36,7 @@ def test_equal_prototypes_change_nothing():
 
 
 def test_shared_read_only_prototypes_are_analysed_once_and_give_the_same_result():
-    from facetex.texture import magnitudes as texture
+    from facetex.core.context import Context
 
     pts = grid_points(96, 128)
     rng = np.random.default_rng(4)
@@ -50,12 +50,13 @@ def test_shared_read_only_prototypes_are_analysed_once_and_give_the_same_result(
         img = f.image.copy()
         img.setflags(write=False)  # as a job's decoded-once prototypes are
         shared.append(_face(img, f.points))
-    texture._OWN_CACHE.clear()
-    first = transform(subject, *shared, texture=1.0, region="all").image
-    kept = len(texture._OWN_CACHE)
-    again = transform(subject, *shared, texture=1.0, region="all").image
+    ctx = Context()  # a run of its own: its caches start empty
+    with ctx.active():
+        first = transform(subject, *shared, texture=1.0, region="all").image
+        kept = len(ctx.analyses)
+        again = transform(subject, *shared, texture=1.0, region="all").image
     # the two prototypes at octaves and at half octaves, not the subject
-    assert kept == 4 and len(texture._OWN_CACHE) == 4
+    assert kept == 4 and len(ctx.analyses) == 4
     assert np.array_equal(first, expected) and np.array_equal(again, expected)
 
 

@@ -18,7 +18,7 @@ import training_templates
 from facetex.core.errors import FacetexError
 from facetex.types.face import Face
 from facetex.io.faces import read_face
-from facetex.geometry.affine import align, align_faces, crop, pad, resize, rotate
+from facetex.geometry.affine import align, crop, pad, resize, rotate
 from facetex.io.images import to_uint8
 from facetex.types.layout import load_layout
 from facetex.geometry.masks import mask, region_alpha, smooth_outline
@@ -265,8 +265,8 @@ def test_two_point_align_puts_the_pupils_on_the_requested_pixels(any_face):
 def test_geometric_verbs_keep_every_point_on_its_dot(verb):
     face = tiny_face(jitter=4.0, seed=2)
     out = {
-        "crop": lambda f: crop(f, 13, -9, 170, 230),
-        "pad": lambda f: pad(f, 20, -10, 5, 30, fill="black"),
+        "crop": lambda f: crop(f, (13, -9, 170, 230)),
+        "pad": lambda f: pad(f, top=20, right=-10, bottom=5, left=30, fill="black"),
         "resize_down": lambda f: resize(f, 0.6),
         "resize_up": lambda f: resize(f, width=330),
         "rotate_image": lambda f: rotate(f, 17.0),
@@ -284,23 +284,23 @@ def test_geometric_verbs_keep_every_point_on_its_dot(verb):
 
 def test_crop_and_pad_copy_pixels_exactly_and_fill_the_rest():
     face = tiny_face(seed=3)
-    c = crop(face, -5, 10, 50, 40, fill="black")
+    c = crop(face, (-5, 10, 50, 40), fill="black")
     assert np.array_equal(c.image[:, 5:], face.image[10:50, :45])
     assert (c.image[:, :5] == 0).all()
-    p = pad(face, 3, 4, 5, 6, fill="white")
+    p = pad(face, top=3, right=4, bottom=5, left=6, fill="white")
     assert p.size == (face.size[0] + 8, face.size[1] + 10)
     assert np.array_equal(p.image[3:-5, 6:-4], face.image)
     assert np.allclose(p.points, face.points + [6, 3])
 
 
-def test_align_faces_to_each_other():
+def test_several_faces_align_to_each_other():
     faces = [tiny_face(jitter=5.0, seed=s) for s in range(4)]
-    out = align_faces(faces, method="two-point")
+    out = align(faces)
     i, j = faces[0].layout.pupils
     target = np.mean([f.points[[i, j]] for f in faces], axis=0)
     for f in out:
         assert np.abs(f.points[[i, j]] - target).max() < 1e-6
-    pro = align_faces(faces, method="procrustes")
+    pro = align(faces, procrustes=True)
     spread = lambda fs: np.std([f.points for f in fs], axis=0).mean()
     assert spread(pro) < spread(faces)
 
@@ -308,11 +308,11 @@ def test_align_faces_to_each_other():
 # --------------------------------------------------------------------------- options, layouts in code
 
 def test_options_are_validated_by_the_api():
-    with pytest.raises(FacetexError, match="texture mask"):
+    with pytest.raises(FacetexError, match="texture_mask"):
         TextureOptions(mask="hair")
-    with pytest.raises(FacetexError, match="texture mode"):
+    with pytest.raises(FacetexError, match="texture_mode"):
         TextureOptions(mode="eq9")
-    with pytest.raises(FacetexError, match="texture scales"):
+    with pytest.raises(FacetexError, match="texture_scales"):
         TextureOptions(scales="thirds")
     with pytest.raises(FacetexError, match="passes"):
         TextureOptions(passes=0)
@@ -321,8 +321,9 @@ def test_options_are_validated_by_the_api():
     face = tiny_face()
     from facetex.synthesis.transform import transform
 
-    with pytest.raises(FacetexError, match="shape amount"):
+    with pytest.raises(FacetexError, match="shape: must be a finite number") as err:
         transform(face, face, face, shape=float("inf"))
+    assert err.value.param == "shape"
     with pytest.raises(FacetexError, match="outside the image"):
         transform(face, tiny_face(jitter=5, seed=9), face, shape=90)
 

@@ -15,7 +15,7 @@ import numpy as np
 import training_templates
 
 from facetex.io.faces import read_face, write_face
-from facetex.figures.draw import draw_template, sheet
+from facetex.figures.draw import draw_template, strip
 from facetex.io.images import write_image
 from facetex.synthesis.transform import transform
 
@@ -70,11 +70,11 @@ def run_demo(out: Path) -> Iterator[str]:
         stem = "astronaut_" + label.replace(": ", "_").replace(" + ", "_").replace("+ ", "").replace(" ", "_")
         write_face(out / f"{stem}.png", res)
         yield f"wrote {out / stem}.png (+ .tem)"
-    prototypes = sheet([young.image, young_t.image, old.image, old_t.image],
+    prototypes = strip([young.image, young_t.image, old.image, old_t.image],
                        ["young prototype", "young, textured", "old prototype", "old, textured"], height=360,
                        title="prototypes of the London set: plain blend vs texture-enhanced (eq. 6-8)")
     crop = lambda face: _crop_to_face(face.image, subject.template)  # noqa: E731
-    transforms = sheet([_crop_to_face(draw_template(subject.image, subject.template), subject.template),
+    transforms = strip([_crop_to_face(draw_template(subject.image, subject.template), subject.template),
                         crop(subject)] + [crop(r) for r in results.values()],
                        ["delineated automatically", "original"] + list(results), height=360,
                        title="a new photograph, delineated by the shipped ASM, transformed by the "

@@ -67,7 +67,7 @@ def atomic_write_files(files: dict) -> None:
             try:
                 with os.fdopen(fd, "wb") as fh:
                     fh.write(data)
-                os.chmod(tmp, 0o666 & ~_UMASK)  # mkstemp makes 0600 files; give the usual permissions
+                os.chmod(tmp, 0o666 & ~umask())  # mkstemp makes 0600 files; give the usual permissions
             except OSError as exc:
                 raise FacetexError(f"cannot write ({exc.strerror})", path) from None
         done: list[Path] = []
@@ -151,13 +151,19 @@ def _remove(tmp: str) -> None:
         pass
 
 
-def _current_umask() -> int:
-    mask = os.umask(0)
+def umask() -> int:
+    """The process's file-creation mask, read without changing it where the system says it (Linux), else
+    by setting and restoring it (at the first write, never at import)."""
+    try:
+        with open("/proc/self/status", encoding="ascii") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return int(line.split()[1], 8)
+    except (OSError, ValueError):
+        pass
+    mask = os.umask(0o022)
     os.umask(mask)
     return mask
-
-
-_UMASK = _current_umask()
 
 
 def make_folder(folder: str | os.PathLike) -> Path:

@@ -11,65 +11,42 @@ from __future__ import annotations
 import os
 from collections import deque
 from concurrent.futures import ThreadPoolExecutor
-from contextlib import contextmanager
 from typing import Callable, Iterable, Iterator, TypeVar
+
+from facetex.core.context import current
 
 T = TypeVar("T")
 R = TypeVar("R")
 
 
-class ThreadSetting:
-    """A value set for the length of a ``with`` block (``default`` elsewhere), in this thread and in the
-    tasks :func:`imap` runs for it: a context variable, so work handed to a pool sees the setting of the
-    code that handed it (a job's provenance reaches the frames a continuum writes on its own threads)."""
-
-    def __init__(self, default=None):
-        import contextvars
-
-        self._var = contextvars.ContextVar(f"facetex-setting-{id(self)}", default=default)
-        self.default = default
-
-    def get(self):
-        return self._var.get()
-
-    @contextmanager
-    def set(self, value):
-        token = self._var.set(value)
-        try:
-            yield
-        finally:
-            self._var.reset(token)
-
-
-_serial = ThreadSetting(False)
-_cluster = ThreadSetting(None)
-
-
 def serial():
-    """Within this block (in this thread), :func:`imap` with no ``workers`` runs in the calling thread.
+    """Within this block, :func:`imap` with no ``workers`` runs in the calling thread.
 
     For work that is itself one of many items run side by side (a job's items on
     all cores): nested pools there only add thread switches (15 % of a textured
-    transform's CPU time, measured).
+    transform's CPU time, measured). The active run context, with ``serial`` set.
     """
-    return _serial.set(True)
+    return current().derive(serial=True).active()
 
 
 def cluster(client):
-    """Within this block (in this thread), reductions that can (averages) run as a map-reduce on the
-    Dask ``client``'s cluster: see :func:`facetex.synthesis.prototype.summed_members`."""
-    return _cluster.set(client)
+    """Within this block, reductions that can (averages) run as a map-reduce on the Dask ``client``'s
+    cluster (see :func:`facetex.synthesis.prototype.summed_members`): the active run context, with it."""
+    return current().derive(cluster=client).active()
 
 
 def current_cluster():
-    """The Dask client set by :func:`cluster` in this thread, or None."""
-    return _cluster.get()
+    """The Dask client of the active run context (:func:`cluster`), or None."""
+    return current().cluster
 
 
 def default_workers() -> int:
-    """Worker threads to use: the CPUs this process may run on (1 inside :func:`serial`)."""
-    if _serial.get():
+    """Worker threads to use: the run's setting, else the CPUs this process may run on (1 inside :func:`serial`)."""
+    ctx = current()
+    if ctx.serial:
         return 1
+    if ctx.settings.workers is not None:
+        return ctx.settings.workers
     try:
         return max(1, len(os.sched_getaffinity(0)))
     except AttributeError:  # not on Linux

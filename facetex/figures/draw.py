@@ -6,6 +6,7 @@ origin top-left.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Sequence
 
 import cv2
@@ -73,7 +74,7 @@ def label_image(image: np.ndarray, text: str, *, position="top", size: float = 1
         if position not in POSITIONS:
             from facetex.core.errors import FacetexError
 
-            raise FacetexError(f"unknown label position {position!r} (use {', '.join(POSITIONS)} or x,y)")
+            raise FacetexError(f"unknown position {position!r} (use {', '.join(POSITIONS)} or x,y)", param="position")
         x = m if position.endswith("left") else w - tw - m if position.endswith("right") else (w - tw) // 2
         y = m + th if position.startswith("top") else h - m - base
     else:
@@ -117,7 +118,7 @@ def contact_sheet(images: Sequence[np.ndarray], captions: Sequence[str] | None =
     return sheet_img
 
 
-def sheet(images: Sequence[np.ndarray], labels: Sequence[str], *, height: int = 480,
+def strip(images: Sequence[np.ndarray], labels: Sequence[str], *, height: int = 480,
           title: str | None = None) -> np.ndarray:
     """Images side by side, each scaled to ``height`` pixels, with a label under each."""
     tiles = []
@@ -197,7 +198,7 @@ def bar_chart(groups: Sequence[str], series: dict[str, Sequence[float]], *, titl
     return img.astype(np.float32) / 255.0
 
 
-def texture_plot(members_mean: np.ndarray, prototype: np.ndarray, title: str = "") -> np.ndarray:
+def _texture_chart(members_mean: np.ndarray, prototype: np.ndarray, title: str = "") -> np.ndarray:
     """Bar chart of mean smoothed magnitude per level and orientation: members vs prototype.
 
     Both arrays are ``(levels, 2)`` as :func:`facetex.texture.magnitudes.texture_profile` returns.
@@ -207,3 +208,121 @@ def texture_plot(members_mean: np.ndarray, prototype: np.ndarray, title: str = "
     subtitle = title or f"texture inside the face (prototype / members: {ratio.min():.0%} - {ratio.max():.0%})"
     return bar_chart(groups, {"members (mean)": members_mean.ravel(), "prototype": prototype.ravel()},
                      title=subtitle, ylabel="mean smoothed magnitude (eq. 6)")
+
+
+# --------------------------------------------------------------------------- the verbs
+
+def draw(face, *, lines: bool = True, points: bool = True, indices: bool = False):
+    """``face`` with its template drawn over the image (lines, points, each point's number with ``indices``).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from facetex.types.face import Face
+    >>> from facetex.types.template import Line, Template
+    >>> face = Face(Template(np.array([[10.0, 10.0], [50.0, 40.0]]), (Line((0, 1)),)), np.ones((64, 64, 3), np.float32))
+    >>> drawn = draw(face)
+    >>> bool((drawn.image != face.image).any()), drawn.points.tolist() == face.points.tolist()
+    (True, True)
+    """
+    return face.evolve(image=draw_template(face.pixels(), face.template, lines=lines, points=points,
+                                           indices=indices))
+
+
+def label(image, text: str, *, position="top", size: float = 1.0, colour="black"):
+    """``text`` written on ``image``: a :class:`~facetex.types.face.Face` (the result is one, its template
+    kept) or an array (float32 RGB in [0, 1]). ``position``: one of :data:`POSITIONS` or an ``(x, y)``
+    pixel; ``size``: 1 is about 4 % of the image height; ``colour``: a colour name, ``#rrggbb`` or
+    ``rgb(r,g,b)`` (see :mod:`facetex.geometry.fill`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> out = label(np.ones((100, 200, 3), np.float32), "A")
+    >>> out.shape, bool(out.min() < 0.5)
+    ((100, 200, 3), True)
+    """
+    from facetex.core.errors import FacetexError
+    from facetex.geometry.fill import parse_fill
+
+    rgb = parse_fill(colour)
+    if isinstance(rgb, str):
+        raise FacetexError(f"{colour!r} is not a colour", param="colour")
+    if hasattr(image, "template"):
+        return image.evolve(image=label_image(image.pixels(), text, position=position, size=size, colour=rgb))
+    return label_image(np.asarray(image, np.float32), text, position=position, size=size, colour=rgb)
+
+
+def sheet(images: Sequence, *, columns: int | None = None, captions="name", tile_height: int = 300) -> np.ndarray:
+    """A contact sheet: ``images`` in a grid (``columns``, default about square), each scaled to
+    ``tile_height`` pixels, with captions under them.
+
+    ``images``: faces, arrays or image files. ``captions``: ``"name"`` (a face's or file's stem),
+    ``"file"`` (the file's name), ``"none"``, or one text per image.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grid = sheet([np.zeros((50, 40, 3), np.float32)] * 3, captions=["a", "b", "c"], tile_height=50)
+    >>> grid.shape
+    (218, 120, 3)
+    """
+    from pathlib import Path
+
+    from facetex.core.errors import FacetexError
+
+    arrays, names = [], []
+    for im in images:
+        if hasattr(im, "template"):
+            arrays.append(im.pixels())
+            names.append((im.name, im.path.name if im.path is not None else im.name))
+        elif isinstance(im, (str, Path)):
+            raise FacetexError("takes faces or arrays; read files first (facetex.read_image)", param="images")
+        else:
+            arrays.append(np.asarray(im, np.float32))
+            names.append((str(len(names) + 1), str(len(names) + 1)))
+    if isinstance(captions, str):
+        if captions not in ("name", "file", "none"):
+            raise FacetexError(f"must be name, file, none or one caption per image, got {captions!r}",
+                               param="captions")
+        text = None if captions == "none" else [n[0] if captions == "name" else n[1] for n in names]
+    else:
+        text = [str(c) for c in captions]
+        if len(text) != len(arrays):
+            raise FacetexError(f"{len(text)} captions for {len(arrays)} images", param="captions")
+    return contact_sheet(arrays, text, columns=columns, tile_height=tile_height)
+
+
+@dataclass(frozen=True)
+class TextureComparison:
+    """A prototype's texture against its members' (:func:`texture_plot`).
+
+    Attributes
+    ----------
+    members, prototype : ndarray, shape (levels, 2)
+        Mean smoothed magnitude inside the face per level (finest first) and orientation (x, y).
+    figure : ndarray, shape (h, w, 3)
+        The chart, float32 RGB.
+    """
+
+    members: np.ndarray
+    prototype: np.ndarray
+    figure: np.ndarray
+
+    def rows(self) -> list[tuple]:
+        """``(level, orientation, members' mean, prototype, ratio)`` per subband (level from 1)."""
+        return [(k + 1, o, float(self.members[k, j]), float(self.prototype[k, j]),
+                 float(self.prototype[k, j]) / max(float(self.members[k, j]), 1e-12))
+                for k in range(len(self.prototype)) for j, o in enumerate("xy")]
+
+
+def texture_plot(prototype, faces, *, texture_channels: str = "luminance") -> TextureComparison:
+    """How a prototype's texture compares with its members': the mean smoothed magnitude (eq. 6) inside the
+    face, per level and orientation, of the prototype and of its members carried into its shape, and a chart.
+
+    A plain blend sits well below its members at the fine levels; a textured prototype should match them.
+    """
+    from facetex.texture.magnitudes import texture_profile
+
+    members, proto = texture_profile(prototype, faces, channels=texture_channels)
+    return TextureComparison(members, proto, _texture_chart(members, proto))

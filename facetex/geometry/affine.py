@@ -26,7 +26,7 @@ from facetex.geometry.warp import warp_affine
 def _size(width, height) -> tuple[int, int]:
     w, h = int(round(width)), int(round(height))
     if not (0 < w <= 30000 and 0 < h <= 30000):
-        raise FacetexError(f"output size {width} x {height} is not a sensible image size")
+        raise FacetexError(f"output size {width} x {height} is not a sensible image size", param="size")
     return h, w
 
 
@@ -67,12 +67,25 @@ def _similarity_matrix(sim) -> np.ndarray:
     return np.c_[A, t]
 
 
-def crop(face: Face, x: int, y: int, width: int, height: int, fill="white") -> Face:
-    """The ``width`` x ``height`` window whose top-left pixel is ``(x, y)``; outside the image: ``fill``.
+def crop(face: Face, box: Sequence[int], *, fill="white") -> Face:
+    """The window ``box = (x, y, width, height)`` (whole pixels; ``(x, y)`` its top-left pixel); outside
+    the image: ``fill``.
 
     Whole pixels: the kept pixels are copied exactly, points move by ``(-x, -y)``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from facetex.types.face import Face
+    >>> from facetex.types.template import Template
+    >>> face = Face(Template(np.array([[10.0, 20.0], [30.0, 40.0]])), np.zeros((50, 60, 3), np.float32))
+    >>> cut = crop(face, (5, 10, 40, 30))
+    >>> cut.size, cut.points.tolist()
+    ((30, 40), [[5.0, 10.0], [25.0, 30.0]])
     """
-    x, y = int(x), int(y)
+    if len(box) != 4:
+        raise FacetexError(f"takes 4 numbers (x, y, width, height), got {tuple(box)!r}", param="box")
+    x, y, width, height = (int(v) for v in box)
     h, w = _size(width, height)
     img, border = _border(face.pixels(), fill)
     out = np.empty((h, w, img.shape[2]), np.float32)
@@ -84,10 +97,14 @@ def crop(face: Face, x: int, y: int, width: int, height: int, fill="white") -> F
     return face.evolve(face.template.with_points(face.points - [x, y]), out)
 
 
-def pad(face: Face, top: int = 0, right: int = 0, bottom: int = 0, left: int = 0, fill="white") -> Face:
-    """Add (or, negative, remove) whole pixels on each side."""
+def pad(face: Face, *, all: int | None = None, top: int | None = None, right: int | None = None,
+        bottom: int | None = None, left: int | None = None, fill="white") -> Face:
+    """Add (or, negative, remove) whole pixels on each side: ``top``, ``right``, ``bottom``, ``left``, each
+    ``all`` where not given (0 without ``all``)."""
+    a = 0 if all is None else int(all)
+    top, right, bottom, left = (a if v is None else int(v) for v in (top, right, bottom, left))
     h, w = face.size
-    return crop(face, -int(left), -int(top), w + int(left) + int(right), h + int(top) + int(bottom), fill)
+    return crop(face, (-left, -top, w + left + right, h + top + bottom), fill=fill)
 
 
 def resize(face: Face, scale=None, width: int | None = None, height: int | None = None) -> Face:
@@ -100,12 +117,12 @@ def resize(face: Face, scale=None, width: int | None = None, height: int | None 
     if scale is not None:
         sx, sy = (scale, scale) if np.isscalar(scale) else tuple(scale)
         if not (np.isfinite(sx) and np.isfinite(sy)) or sx <= 0 or sy <= 0:
-            raise FacetexError(f"resize scale must be positive, got {scale}")
+            raise FacetexError(f"must be positive, got {scale}", param="scale")
         new = _size(w * sx, h * sy)
     elif width is not None or height is not None:
         new = _size(width if width is not None else w * height / h, height if height is not None else h * width / w)
     else:
-        raise FacetexError("resize needs a scale, a width or a height")
+        raise FacetexError("resize needs a scale, a width or a height", param="scale")
     img = face.pixels()
     interpolation = cv2.INTER_AREA if new[0] * new[1] < h * w else cv2.INTER_LINEAR
     out = cv2.resize(img, (new[1], new[0]), interpolation=interpolation)
@@ -114,17 +131,17 @@ def resize(face: Face, scale=None, width: int | None = None, height: int | None 
     return face.evolve(face.template.with_points(scale_points(face.points, (h, w), new)), out)
 
 
-def rotate(face: Face, degrees: float, about=None, expand: bool = False, fill="white") -> Face:
+def rotate(face: Face, degrees: float, about="image", expand: bool = False, fill="white") -> Face:
     """Rotate by ``degrees`` counter-clockwise as seen on screen (negative: clockwise).
 
-    ``about``: None (the image centre), ``"face"`` (the centroid of the
+    ``about``: ``"image"`` (the image centre), ``"face"`` (the centroid of the
     points) or an ``(x, y)`` pixel. ``expand`` grows the canvas so nothing is
     cut off (the rotation is then about the image centre).
     """
     if not np.isfinite(degrees):
-        raise FacetexError(f"rotation must be a finite number of degrees, got {degrees}")
+        raise FacetexError(f"must be a finite number of degrees, got {degrees}", param="degrees")
     h, w = face.size
-    if about is None or expand:
+    if about is None or about == "image" or expand:
         centre = ((w - 1) / 2, (h - 1) / 2)
     elif isinstance(about, str) and about == "face":
         centre = tuple(face.points.mean(axis=0))
@@ -140,8 +157,40 @@ def rotate(face: Face, degrees: float, about=None, expand: bool = False, fill="w
     return affine(face, M, size, fill)
 
 
-def align(face: Face, *, to=None, points: Sequence[int] | None = None, reference: Face | None = None,
-          size: tuple[int, int] | None = None, fill="white") -> Face:
+def align(faces, *, to=None, points: Sequence[int] | None = None, reference: Face | None = None,
+          procrustes: bool = False, size: tuple[int, int] | None = None, fill="white"):
+    """Move faces so chosen points land on given pixels, a reference's, or each other's (template and image
+    together).
+
+    ``faces``: one :class:`Face` (the result is one face) or several (a list). With neither ``to`` nor
+    ``reference``, several faces are aligned to each other: their pupils exactly onto the set's mean
+    pupil positions, or with ``procrustes`` every face by the least-squares similarity onto the set's
+    Procrustes mean (:func:`set_aligner`). Otherwise each face on its own, as :func:`align_one`.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from facetex.types.face import Face
+    >>> from facetex.types.template import Template
+    >>> face = Face(Template(np.array([[10.0, 20.0], [30.0, 20.0], [20.0, 40.0]])), np.zeros((60, 60, 3), np.float32))
+    >>> align(face, to=[(20, 30), (40, 30)], points=[0, 1]).points[:2].round(6).tolist()
+    [[20.0, 30.0], [40.0, 30.0]]
+    """
+    if isinstance(faces, Face):
+        if procrustes:
+            raise FacetexError("aligns a set of faces to each other: give several faces", param="procrustes")
+        return align_one(faces, to=to, points=points, reference=reference, size=size, fill=fill)
+    faces = list(faces)
+    if to is not None or reference is not None:
+        if procrustes:
+            raise FacetexError("give at most one of to, reference and procrustes", param="procrustes")
+        return [align_one(f, to=to, points=points, reference=reference, size=size, fill=fill) for f in faces]
+    aligner = set_aligner(faces, method="procrustes" if procrustes else "two-point", size=size, fill=fill)
+    return [aligner(f) for f in faces]
+
+
+def align_one(face: Face, *, to=None, points: Sequence[int] | None = None, reference: Face | None = None,
+              size: tuple[int, int] | None = None, fill="white") -> Face:
     """Move ``face`` so chosen points land on given pixels (template and image together).
 
     Parameters
@@ -162,12 +211,12 @@ def align(face: Face, *, to=None, points: Sequence[int] | None = None, reference
         For pixels brought into view.
     """
     if (to is None) == (reference is None):
-        raise FacetexError("align needs either target coordinates or a reference face")
+        raise FacetexError("align needs either target coordinates or a reference face", param="to")
     if reference is not None:
         check_compatible([face, reference])
     idx = list(points) if points is not None else list(face.require_layout("pupil alignment").require_pupils())
     if any(not 0 <= i < face.template.n_points for i in idx):
-        raise FacetexError(f"align: point indices {idx} out of range (template has {face.template.n_points})")
+        raise FacetexError(f"point indices {idx} out of range (template has {face.template.n_points})", param="points")
     if reference is not None:
         target = reference.points[idx]
         size = size or reference.size
@@ -175,7 +224,7 @@ def align(face: Face, *, to=None, points: Sequence[int] | None = None, reference
         target = np.asarray(to, dtype=np.float64).reshape(-1, 2)
         idx = idx[:len(target)]
     if len(target) not in (1, 2) or len(idx) != len(target):
-        raise FacetexError("align takes one or two points and as many target positions")
+        raise FacetexError("align takes one or two points and as many target positions", param="to")
     src = face.points[idx]
     if len(target) == 1:
         M = np.array([[1.0, 0.0, target[0, 0] - src[0, 0]], [0.0, 1.0, target[0, 1] - src[0, 1]]])
@@ -203,15 +252,11 @@ def set_aligner(faces: Sequence[Face], *, method: str = "two-point", size: tuple
     if method == "two-point":
         pupils = list(faces[0].require_layout("pupil alignment").require_pupils())
         target = shapes[:, pupils].mean(axis=0)
-        return lambda f: align(f, to=target, points=pupils, size=size, fill=fill)
+        return lambda f: align_one(f, to=target, points=pupils, size=size, fill=fill)
     if method == "procrustes":
         mean = _align.procrustes(shapes)
         return lambda f: affine(f, _similarity_matrix(_align.similarity_fit(f.points, mean)), size, fill)
     raise FacetexError(f"unknown alignment {method!r} (use two-point or procrustes)")
 
 
-def align_faces(faces: Sequence[Face], *, method: str = "two-point", size: tuple[int, int] | None = None,
-                fill="white") -> list[Face]:
-    """Align a set of faces to each other (see :func:`set_aligner`)."""
-    aligner = set_aligner(faces, method=method, size=size, fill=fill)
-    return [aligner(f) for f in faces]
+

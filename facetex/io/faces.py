@@ -97,9 +97,8 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
         raise FacetexError("refusing to write non-finite point coordinates", tem_path_for(image_path))
     chunks = {}
     if face.regions is not None:  # a prototype's member regions travel inside its PNG
-        from facetex.texture.regions import REGIONS_CHUNK
-
-        chunks[REGIONS_CHUNK] = face.regions.to_bytes()
+        kind, body = face.regions.png_chunk()
+        chunks[kind] = body
     data = encode_image(face.pixels(), check_image_name(image_path), chunks)
     atomic_write_files({image_path: data, tem_path_for(image_path): format_tem(face.template).encode("utf-8")})
 
@@ -167,12 +166,29 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
                 warn(f"skipped: {exc}")
     if bad and not skip_bad:
         if len(bad) == 1:
-            raise FacetexError(f"{bad[0].reason} (pass --skip-bad to go on without it)", bad[0].path)
+            raise FacetexError(bad[0].reason, bad[0].path, hint="skip_bad")
         for exc in bad:
             warn(f"error: {exc}")
-        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable (pass --skip-bad to go on without them)")
+        raise FacetexError(f"{len(bad)} of {len(paths)} faces are unusable", hint="skip_bad")
     return faces
 
 
 def _stderr(line: str) -> None:
     print(f"facetex: {line}", file=sys.stderr)
+
+
+def shipped_prototype(name: str) -> Face:
+    """A prototype that ships with facetex (``"young"``, ``"old"``, ``"young_textured"``, ``"old_textured"``),
+    built from the Face Research Lab London Set (see ``training_templates/NOTICE``), in memory.
+
+    Examples
+    --------
+    >>> young = shipped_prototype("young_textured")
+    >>> young.template.n_points, young.layout.name
+    (189, 'frl_189')
+    """
+    import training_templates
+
+    if name not in ("young", "old", "young_textured", "old_textured"):
+        raise FacetexError(f"no shipped prototype {name!r} (young, old, young_textured, old_textured)", param="name")
+    return read_face(training_templates.path(f"demo/{name}.png"), load=True)

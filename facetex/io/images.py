@@ -28,13 +28,15 @@ import numpy as np
 
 from facetex.core.errors import FacetexError
 from facetex.core.files import atomic_write_files, read_bytes
-from facetex.core.parallel import ThreadSetting
+from facetex.core.context import current
 
 
-#: Images above this many pixels are refused, from the header, before any
-#: decoding (a 1350 x 1350 photo is 1.8 MP). Raise it with the environment
-#: variable ``FACETEX_MAX_PIXELS`` or the command-line option ``--max-pixels``.
-MAX_PIXELS = int(os.environ.get("FACETEX_MAX_PIXELS", "80000000"))
+def max_pixels() -> int:
+    """Images above this many pixels are refused, from the header, before any decoding (a 1350 x 1350
+    photo is 1.8 MP): the active run's setting (:class:`facetex.core.context.Settings`), 80 million by
+    default, ``FACETEX_MAX_PIXELS`` or the command line's ``--max-pixels`` to change it."""
+    return current().settings.max_pixels
+
 
 
 _WRITE_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
@@ -48,24 +50,24 @@ def header_size(source) -> tuple[int, int] | None:
 
     try:
         with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # Pillow's own bomb warning: we apply MAX_PIXELS ourselves
+            warnings.simplefilter("ignore")  # Pillow's own bomb warning: we apply our own limit
             with Image.open(source) as im:
                 w, h = im.size
         return h, w
     except Image.DecompressionBombError:
-        return (MAX_PIXELS + 1, 1)  # beyond Pillow's own hard limit: certainly beyond ours
+        return (max_pixels() + 1, 1)  # beyond Pillow's own hard limit: certainly beyond ours
     except Exception:  # not a format Pillow knows
         return None
 
 
 def check_size(size: tuple[int, int], path) -> None:
-    """:class:`FacetexError` unless an image of ``size`` (h, w) is within :data:`MAX_PIXELS`."""
+    """:class:`FacetexError` unless an image of ``size`` (h, w) is within :func:`max_pixels`."""
     h, w = size
     if h <= 0 or w <= 0:
         raise FacetexError(f"image header gives an empty size ({w} x {h})", path)
-    if h * w > MAX_PIXELS:
-        raise FacetexError(f"image is {w} x {h} pixels, over the limit of {MAX_PIXELS:,} (raise it with "
-                           "--max-pixels or FACETEX_MAX_PIXELS)", path)
+    limit = max_pixels()
+    if h * w > limit:
+        raise FacetexError(f"image is {w} x {h} pixels, over the limit of {limit:,}", path, hint="max_pixels")
 
 
 def check_structure(data: bytes, path) -> None:
@@ -96,7 +98,7 @@ def check_structure(data: bytes, path) -> None:
 def read_image(path: str | os.PathLike) -> np.ndarray:
     """Read an image file as float32 RGB in [0, 1], shape ``(height, width, 3)``.
 
-    The size is read from the header first: an image over :data:`MAX_PIXELS`
+    The size is read from the header first: an image over :func:`max_pixels`
     (a decompression bomb, a lying header) is refused before any decoding,
     and truncated or damaged PNG and JPEG files before the decoder runs.
     Raises :class:`FacetexError` naming the file if it is missing,
@@ -141,37 +143,26 @@ def _decode(path: str | os.PathLike) -> np.ndarray:
     return raw
 
 
-#: Decoded images kept for reuse (a prototype used by every item of a job is
-#: decoded once). Keyed by path, size and modification time, so a changed file
-#: is read again; the arrays are read-only, so no caller can alter a shared one.
-CACHE_ENTRIES = 4
-
-
-_cache: "dict[tuple, np.ndarray]" = {}
-
-
-_cache_lock = __import__("threading").Lock()
-
-
 def read_image_cached(path: str | os.PathLike) -> np.ndarray:
-    """:func:`read_image`, reusing the last few decoded images (returned read-only)."""
+    """:func:`read_image`, reusing the run's last few decoded images (:attr:`Context.images
+    <facetex.core.context.Context>`; a prototype used by every item of a job is decoded once).
+
+    Keyed by path, size and modification time, so a changed file is read again; the arrays are
+    returned read-only, so no caller can alter a shared one.
+    """
     p = Path(path)
     try:
         st = p.stat()
         key = (str(p.resolve()), st.st_size, st.st_mtime_ns)
     except OSError:
         return read_image(p)
-    with _cache_lock:
-        hit = _cache.pop(key, None)
-        if hit is not None:
-            _cache[key] = hit  # most recently used last
-            return hit
+    cache = current().images
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
     img = read_image(p)
     img.setflags(write=False)
-    with _cache_lock:
-        _cache[key] = img
-        while len(_cache) > CACHE_ENTRIES:
-            _cache.pop(next(iter(_cache)))
+    cache.put(key, img)
     return img
 
 
@@ -240,7 +231,7 @@ def encode_image(image: np.ndarray, ext: str, chunks: dict | None = None) -> byt
     if ext == ".png":
         for kind, body in (chunks or {}).items():
             data = with_png_chunk(data, kind, body)
-        info = _provenance.get()
+        info = current().provenance
         if info is not None:
             data = _with_text_chunk(data, PROVENANCE_KEY, json.dumps(info, sort_keys=True, separators=(",", ":")))
     return data
@@ -250,12 +241,10 @@ def encode_image(image: np.ndarray, ext: str, chunks: dict | None = None) -> byt
 PROVENANCE_KEY = "facetex"
 
 
-_provenance = ThreadSetting(None)
-
-
 def provenance(info: dict):
-    """Every PNG this thread encodes within the block carries ``info`` (JSON) as a ``facetex`` text chunk."""
-    return _provenance.set(info)
+    """Within the block, every PNG encoded (in this thread and the tasks it hands to a pool) carries ``info``
+    (JSON) as a ``facetex`` text chunk: the active run context with that provenance."""
+    return current().derive(provenance=info).active()
 
 
 def with_png_chunk(png: bytes, kind: bytes, body: bytes) -> bytes:

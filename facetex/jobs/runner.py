@@ -1,79 +1,91 @@
 """Running a job: items in dependency order, on all cores or a Dask cluster, resumable, reported.
 
 - **Keys.** An item's key is a hash of the facetex version, its verb, its
-  options and the *content* of every input (image and template bytes), so
-  an item whose inputs and options have not changed is recognised however
+  typed values in canonical form (``shape = 1`` and ``shape = 1.0`` are one
+  item) and the *content* of every file it reads (image and template bytes),
+  so an item whose inputs and options have not changed is recognised however
   its files were made.
 - **Resume.** ``OUTPUT/manifest.jsonl`` gets one line per finished item
-  (key, inputs with hashes, options, outputs with hashes, seconds, status,
+  (key, inputs with hashes, values, outputs with hashes, seconds, status,
   error). An item whose key is recorded as done, with its outputs present
   and unchanged, is skipped. Outputs are written atomically, so a run killed
   at any moment leaves only whole files, and running the job again finishes
   the rest with outputs identical to an uninterrupted run.
 - **Provenance.** Every PNG written by a job carries a ``facetex`` text
-  chunk: the version, verb, options and the hashes of its inputs.
-- **Parallel.** Items of a step run on ``jobs`` threads (the verbs release
-  the GIL in their loops), or, with a scheduler address, as tasks on a Dask
-  distributed cluster sharing the file system. A failing item never stops
-  the others; the exit code is non-zero if any failed.
+  chunk: the version, verb, values and the hashes of its inputs.
+- **Parallel.** Items of a step run on ``jobs`` threads, each calling its
+  verb in the run's context (:class:`facetex.core.context.Context`), or, with
+  a scheduler address, as tasks on a Dask distributed cluster sharing the
+  file system (a task receives the verb's name, its values and the run's
+  settings: plain values). A failing item never stops the others; the exit
+  code is non-zero if any failed.
 """
 
 from __future__ import annotations
 
-import functools
 import hashlib
 import html
 import itertools
 import json
 import os
 import sys
-import threading
 import time
 from concurrent.futures import ThreadPoolExecutor, as_completed
 from dataclasses import dataclass, field
 from pathlib import Path
 
 from facetex.core.errors import FacetexError
-from facetex.jobs.plan import Item, Plan
 from facetex.io.tem import tem_path_for
+from facetex.jobs.plan import Item, Plan
 
 MANIFEST = "manifest.jsonl"
 REPORT = "report.html"
 
 
-_hashes: dict[tuple, str] = {}
+def file_hash(path: Path, ctx=None) -> str:
+    """SHA-256 of a file's bytes (remembered, by path, size and modification time, in the run's context: a
+    prototype used by every item is read once)."""
+    from facetex.core.context import current
 
-
-def file_hash(path: Path) -> str:
-    """SHA-256 of a file's bytes (remembered by path, size and modification time: a prototype used by
-    every item is read once)."""
+    cache = (ctx or current()).hashes
     st = os.stat(path)
     key = (str(path), st.st_size, st.st_mtime_ns)
-    if key in _hashes:
-        return _hashes[key]
+    hit = cache.get(key)
+    if hit is not None:
+        return hit
     h = hashlib.sha256()
     with open(path, "rb") as fh:
         for block in iter(lambda: fh.read(1 << 20), b""):
             h.update(block)
-    _hashes[key] = h.hexdigest()
-    return _hashes[key]
+    cache.put(key, h.hexdigest())
+    return h.hexdigest()
 
 
-def _input_hashes(item: Item) -> list[dict]:
+def _input_hashes(item: Item, ctx) -> list[dict]:
     out = []
-    for p in item.inputs:
-        entry = {"file": p.name, "sha256": file_hash(p)}
+    for p in item.files:
+        entry = {"file": p.name, "sha256": file_hash(p, ctx)}
         tem = tem_path_for(p)
         if tem.exists() and tem != p:
-            entry["tem_sha256"] = file_hash(tem)
+            entry["tem_sha256"] = file_hash(tem, ctx)
         out.append(entry)
     return out
+
+
+def _plain_values(item: Item) -> dict:
+    """The item's values as canonical JSON data, files named by their name (their content is in the hashes)."""
+    values = dict(item.verb.canonical(item.values))
+    for p in item.verb.params:
+        if p.role in ("face", "file", "output") and isinstance(values.get(p.name), str):
+            values[p.name] = Path(values[p.name]).name
+    return values
 
 
 def item_key(item: Item, inputs: list[dict], root: Path) -> str:
     from facetex import __version__
 
-    canon = {"facetex": __version__, "verb": item.verb, "options": item.options, "inputs": inputs,
+    canon = {"facetex": __version__, "verb": item.verb.job_name, "values": _plain_values(item), "inputs": inputs,
+             "settings": {k: v for k, v in sorted(item.settings.items()) if v is not None},
              "outputs": [_rel(o, root) for o in item.outputs]}
     return hashlib.sha256(json.dumps(canon, sort_keys=True, default=str).encode()).hexdigest()
 
@@ -90,39 +102,17 @@ def _rel(p: Path, root: Path) -> str:
 REDUCTIONS = {"average"}
 
 
-@functools.lru_cache(maxsize=1)
-def _parser():
-    """The command-line parser, built once per process (building it costs 25 ms of Python per item)."""
-    from facetex.cli.main import build_parser
+def run_item(item: Item, ctx, alone: bool = True) -> tuple[str, str | None, float]:
+    """Run one item by calling its verb in this process: ``(status, error, seconds)``.
 
-    return build_parser()
-
-
-_parser_lock = threading.Lock()
-
-
-def run_item(argv: list[str], alone: bool = True, info: dict | None = None,
-             client=None) -> tuple[str, str | None, float]:
-    """Run one item's command line in this process: ``(status, error, seconds)``.
-
-    ``alone=False``: other items run beside this one, filling the cores, so the
-    item's own work stays in its thread (see :func:`facetex.core.parallel.serial`).
-    ``info``: the provenance every PNG output carries (a text chunk, written with the image).
-    ``client``: a Dask client the item's reductions are spread over (see :data:`REDUCTIONS`).
-    A module-level function of plain values, so a Dask worker can run it too.
+    ``alone=False``: other items run beside this one, filling the cores, so the item's own work stays in
+    its thread (``ctx.serial``).
     """
-    from contextlib import nullcontext
-
-    from facetex.io.images import provenance
-    from facetex.core.parallel import cluster, serial
-
     t0 = time.perf_counter()
     try:
-        with _parser_lock:
-            args = _parser().parse_args(argv)
-        with (nullcontext() if alone else serial()), (nullcontext() if info is None else provenance(info)), \
-                (nullcontext() if client is None else cluster(client)):
-            args.func(args)
+        settings = ctx.settings.with_(**item.settings)
+        with ctx.derive(settings=settings, serial=not alone, quiet=True).active() as here:
+            item.verb.run(item.inputs, item.output, item.values, here)
         return "done", None, time.perf_counter() - t0
     except FacetexError as exc:
         return "failed", str(exc), time.perf_counter() - t0
@@ -130,6 +120,19 @@ def run_item(argv: list[str], alone: bool = True, info: dict | None = None,
         return "failed", "out of memory", time.perf_counter() - t0
     except OSError as exc:
         return "failed", f"{exc.filename or ''}: {exc.strerror or exc}", time.perf_counter() - t0
+
+
+def run_remote(verb_name: str, values: dict, inputs: list[str], output: str | None, settings,
+               provenance: dict) -> tuple[str, str | None, float]:
+    """:func:`run_item` on a Dask worker: plain values in (the verb by name, its values, the run's settings and
+    the item's provenance), its own context there."""
+    from facetex.core.context import Context
+    from facetex.jobs.plan import Item
+    from facetex.verbs import verb
+
+    v = verb(verb_name)
+    item = Item("", "", v, values, [Path(p) for p in inputs], None if output is None else Path(output), [])
+    return run_item(item, Context(settings, provenance=provenance), alone=False)
 
 
 def read_provenance(png: str | os.PathLike) -> dict | None:
@@ -147,6 +150,7 @@ class Summary:
     failed: list = field(default_factory=list)
     seconds: float = 0.0
     records: list = field(default_factory=list)
+    interrupted: bool = False
 
     def line(self) -> str:
         return (f"{self.done} done, {self.skipped} skipped (already done), {len(self.failed)} failed "
@@ -156,8 +160,9 @@ class Summary:
 class Manifest:
     """The append-only record of finished items (one JSON object per line)."""
 
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, ctx=None):
         self.path = root / MANIFEST
+        self.ctx = ctx
         self.done: dict[str, dict] = {}
         if self.path.exists():
             for line in self.path.read_text(encoding="utf-8", errors="replace").splitlines():
@@ -176,7 +181,7 @@ class Manifest:
             return False
         for out in rec["outputs"]:
             p = self.path.parent / out["file"]
-            if not p.exists() or file_hash(p) != out["sha256"]:
+            if not p.exists() or file_hash(p, self.ctx) != out["sha256"]:
                 return False
         return True
 
@@ -191,18 +196,21 @@ class Manifest:
 
 
 def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = None, progress: bool = True,
-             warn=None) -> Summary:
-    """Run every item of ``plan`` not already done; return what happened."""
+             warn=None, context=None) -> Summary:
+    """Run every item of ``plan`` not already done, in the run context ``context`` (default: the active one);
+    return what happened."""
+    from facetex.core.context import current
     from facetex.core.files import make_folder
 
+    ctx = context or current()
     warn = warn or (lambda line: print(f"facetex: {line}", file=sys.stderr))
     root = make_folder(plan.root)
-    manifest = Manifest(root)
+    manifest = Manifest(root, ctx)
     summary = Summary()
     t0 = time.perf_counter()
     client = _dask_client(scheduler) if scheduler else None
     try:
-        _run_steps(plan, jobs, client, progress, warn, manifest, summary, root)
+        _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx)
     finally:
         if client is not None:
             client.close()
@@ -215,10 +223,11 @@ def _provenance(item: Item, inputs: list[dict]) -> dict:
     """What each PNG of ``item`` records of how it was made."""
     from facetex import __version__
 
-    return {"facetex": __version__, "verb": item.verb, "step": item.step, "options": item.options, "inputs": inputs}
+    return {"facetex": __version__, "verb": item.verb.job_name, "step": item.step, "options": item.options,
+            "inputs": inputs}
 
 
-def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root) -> None:
+def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx) -> None:
     import cv2
 
     from facetex.core.files import make_folder
@@ -230,14 +239,14 @@ def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root) -> N
     for step in plan.steps:
         todo = []
         for item in step.items:
-            missing = [p for p in item.inputs if not p.exists()]
+            missing = [p for p in item.files if not p.exists()]
             if missing:
                 why = f"input {missing[0].name} is missing" + (
                     f" (step {', '.join(sorted(item.after & failed_steps))} failed)" if item.after & failed_steps else "")
                 summary.failed.append((item, why))
                 warn(f"error: step {step.name!r} item {item.label}: {why}")
                 continue
-            inputs = _input_hashes(item)
+            inputs = _input_hashes(item, ctx)
             key = item_key(item, inputs, root)
             if manifest.finished(key):
                 summary.skipped += 1
@@ -250,31 +259,34 @@ def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root) -> N
 
             # A reduction runs here and spreads its members over the cluster (map-reduce);
             # any other item is one task on a worker.
-            futures = {client.submit(run_item, it.argv, False, _provenance(it, inp), pure=False): (it, inp, key)
-                       for it, inp, key in todo if it.verb not in REDUCTIONS}
-            reductions = [(it, inp, key) for it, inp, key in todo if it.verb in REDUCTIONS]
+            futures = {client.submit(run_remote, it.verb.name, it.values, [str(p) for p in it.inputs],
+                                     None if it.output is None else str(it.output), ctx.settings.with_(**it.settings),
+                                     _provenance(it, inp), pure=False): (it, inp, key)
+                       for it, inp, key in todo if it.verb.name not in REDUCTIONS}
+            reductions = [(it, inp, key) for it, inp, key in todo if it.verb.name in REDUCTIONS]
             results = itertools.chain(
-                ((job, run_item(job[0].argv, True, _provenance(job[0], job[1]), client)) for job in reductions),
+                ((job, run_item(job[0], ctx.derive(provenance=_provenance(job[0], job[1]), cluster=client), True))
+                 for job in reductions),
                 ((futures[f], f.result()) for f in dask_completed(list(futures))))
         else:
             workers = min(jobs or default_workers(), max(1, len(todo)))
             pool = ThreadPoolExecutor(max_workers=workers)
             if workers > 1:
                 cv2.setNumThreads(1)  # the items fill the cores; OpenCV's own pool would only contend with them
-            futs = {pool.submit(run_item, it.argv, workers == 1, _provenance(it, inp)): (it, inp, key)
-                    for it, inp, key in todo}
+            futs = {pool.submit(run_item, it, ctx.derive(provenance=_provenance(it, inp)), workers == 1):
+                    (it, inp, key) for it, inp, key in todo}
             results = ((futs[f], f.result()) for f in as_completed(futs))
         for (item, inputs, key), (status, error, seconds) in track(results, len(todo), step.name, progress):
             outputs = []
             if status == "done":
                 try:
                     for o in item.outputs:
-                        outputs.append({"file": _rel(o, root), "sha256": file_hash(o)})
+                        outputs.append({"file": _rel(o, root), "sha256": file_hash(o, ctx)})
                 except (OSError, FacetexError) as exc:
                     status, error = "failed", f"an output is missing or unreadable ({exc})"
-            record = {"key": key, "step": item.step, "item": item.label, "verb": item.verb,
-                      "inputs": [dict(i, path=str(p)) for i, p in zip(inputs, item.inputs)],
-                      "options": item.options, "outputs": outputs, "seconds": round(seconds, 3),
+            record = {"key": key, "step": item.step, "item": item.label, "verb": item.verb.job_name,
+                      "inputs": [dict(i, path=str(p)) for i, p in zip(inputs, item.files)],
+                      "options": _plain_values(item), "outputs": outputs, "seconds": round(seconds, 3),
                       "status": status, "error": error}
             manifest.append(record)
             summary.records.append(record)

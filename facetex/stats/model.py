@@ -282,6 +282,20 @@ class FaceModel:
                 destination = self.render({p: k * w for p, w in step.items()})
         return source, destination
 
+    def amount_of(self, covariate: str, value) -> float:
+        """``value`` of ``covariate`` as an amount to move by: a number as it is; for a two-level
+        covariate the name of a level, which is the whole difference towards it (``face_gender=male``:
+        +1 if ``male`` is the level coded 1, -1 if it is the one coded 0)."""
+        if not isinstance(value, str):
+            return float(value)
+        levels = self.levels.get(covariate)
+        if not levels:
+            raise FacetexError(f"{covariate} is numeric: give an amount, not {value!r}", param="along")
+        if value not in levels:
+            raise FacetexError(f"{covariate} has the levels {levels[0]} (0) and {levels[1]} (1), not {value!r}",
+                               param="along")
+        return 1.0 if value == levels[1] else -1.0
+
     def check_subject(self, subject: Face) -> None:
         """:class:`FacetexError` if ``subject`` lies outside what the model describes: beyond
         :data:`OUTSIDE_SD` standard deviations on one of a part's first :data:`OUTSIDE_COMPONENTS`
@@ -818,3 +832,109 @@ def parse_pcs(values: Sequence[str] | None, part: str) -> dict[int, float]:
             raise FacetexError(f"--{part}-pc wants COMPONENT=SD with COMPONENT from 1 (e.g. 1=2.5), not {text!r}")
         out[k - 1] = v
     return out
+
+
+# --------------------------------------------------------------------------- the verbs
+
+def model_build(faces: Sequence[Face], *, parts: Sequence[str] = PARTS, variance: float = 0.98,
+                covariates=None, id_column: str = "face_id", workers: int | None = None,
+                progress: bool = False) -> FaceModel:
+    """A face model of ``faces``: PCA of shape, colour and wavelet-magnitude texture (see :func:`build`), with
+    its covariates and, for each with three values or more, the direction faces change along with it.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        Points ``(x, y)`` pixels; all with one template layout.
+    parts : sequence of {"shape", "colour", "texture"}
+    variance : float
+        The fraction of each part's variance to keep (0 to 1).
+    covariates : path or dict, optional
+        A CSV of covariates per face (ages, ratings...; matched by ``id_column``, see
+        :func:`read_covariates`), or ``{name: values}`` in the faces' order.
+    id_column : str
+        The CSV's column naming the faces.
+
+    Returns
+    -------
+    FaceModel
+        ``model.coding`` says how each two-level covariate is coded (0 and 1).
+    """
+    faces = list(faces)
+    if not 0 < float(variance) <= 1:
+        raise FacetexError(f"must be a fraction from 0 to 1, got {variance!r}", param="variance")
+    values, levels = {}, {}
+    if isinstance(covariates, dict):
+        values = {k: np.asarray(v, float) for k, v in covariates.items()}
+    elif covariates is not None:
+        values, levels, _ = read_covariates(covariates, [f.name for f in faces], id_column)
+    model = build(faces, list(parts), variance, workers=workers, progress=progress)
+    model.covariates, model.levels = values, levels
+    for name in values:
+        if (~np.isnan(values[name])).sum() >= 3:
+            model.fit_direction(name)
+    return model
+
+
+def model_project(model: FaceModel, faces: Sequence[Face], *, workers: int | None = None) -> dict:
+    """Every face's scores on the model's components, in SD units: ``{face name: {part: (k,) scores}}``."""
+    from facetex.core.parallel import imap
+
+    n = len(model.frame.shape)
+    for f in faces:
+        if f.template.n_points != n:
+            raise FacetexError(f"template has {f.template.n_points} points; the model was built on {n}", f.path)
+    out = {}
+    for f, feats in zip(faces, imap(model.frame.features, list(faces), workers)):
+        out[f.name] = {p: model.parts[p].to_sd(model.parts[p].project(feats[p])) for p in model.parts}
+    return out
+
+
+def model_direction(model: FaceModel, covariate: str, *, repeats: int = 20, log: bool = False) -> dict:
+    """Store the direction faces change along with ``covariate`` (every part) and its predictor in ``model``,
+    and report how well the parts predict it: ``{"n", "missing", "parts": {combination: figures}, "sees"}``
+    (cross-validated r and MAE, or AUC for a two-level covariate; see :func:`predict_cv`)."""
+    if covariate not in model.covariates:
+        raise FacetexError(f"the model has no covariate {covariate!r} (it has: "
+                           f"{', '.join(model.covariates) or 'none; build it with covariates'})", param="covariate")
+    values = model.covariates[covariate]
+    have = int((~np.isnan(values)).sum())
+    distinct = len(set(values[~np.isnan(values)].tolist()))
+    if have < 5 or distinct < 2:
+        raise FacetexError(f"{covariate} has {have} faces with a value and {distinct} distinct value"
+                           f"{'s' * (distinct != 1)}; a direction needs at least 5 faces and 2 values",
+                           param="covariate")
+    parts = list(model.parts)
+    combos = [[p] for p in parts] + ([parts] if len(parts) > 1 else [])
+    report = {"n": have, "missing": int(np.isnan(values).sum()), "parts": {}}
+    for combo in combos:
+        report["parts"][" + ".join(combo)] = predict_cv(model, covariate, combo, repeats=repeats, log=log)
+    model.fit_direction(covariate)
+    report["sees"] = model.predictor_sees(covariate)
+    return report
+
+
+def model_render(model: FaceModel, *, shape_pc=(), colour_pc=(), texture_pc=(), clamp: bool = True) -> Face:
+    """The face at a point of model space: each part's components at the SD values given (``"1=2"`` or
+    ``{0: 2.0}``: component 1 at 2 SD; others at the mean), limited to +-3 SD unless ``clamp`` is False."""
+    wanted = {}
+    for part, given in (("shape", shape_pc), ("colour", colour_pc), ("texture", texture_pc)):
+        values = dict(given) if isinstance(given, dict) else parse_pcs(list(given), part)
+        if values:
+            wanted[part] = values
+    return model.render(model.weights(wanted, clamp=clamp))
+
+
+def model_modes(model: FaceModel, *, n: int = 5, sd: float = 2.0) -> np.ndarray:
+    """A sheet of each part's first ``n`` modes at ``-sd``, 0 and ``+sd`` SD, and a scree plot (float32 RGB)."""
+    if not (math.isfinite(sd) and 0 < sd <= 10):
+        raise FacetexError(f"must be a finite number of SD from 0 to 10, got {sd!r}", param="sd")
+    return modes_sheet(model, n, sd)
+
+
+def model_sample(model: FaceModel, n: int, *, seed: int = 0) -> list[Face]:
+    """``n`` plausible new faces: scores drawn from the model's distribution (independent per component,
+    limited to +-3 SD); the same ``seed``, the same faces."""
+    if n < 1:
+        raise FacetexError(f"must be at least 1, not {n}", param="n")
+    return [model.render(w) for w in sample_weights(model, n, seed)]

@@ -18,7 +18,7 @@ import numpy as np
 
 from facetex.types.face import Face
 from facetex.types.layout import Layout
-from facetex.types.options import TextureOptions, WarpOptions, check_amount
+from facetex.types.options import TextureOptions, WarpOptions, check_amount, from_keywords
 
 
 def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
@@ -64,8 +64,8 @@ def symmetric_shape(points: np.ndarray, layout: Layout) -> np.ndarray:
 
 
 def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: bool = False,
-               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None,
-               region: str = "head", regions: bool = True) -> Face:
+               texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
+               densify: int = 0, region: str = "head", regions: bool = True) -> Face:
     """Make ``face`` symmetric in shape and/or colour.
 
     Parameters
@@ -79,6 +79,8 @@ def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: 
         Restore the fine texture that averaging with the mirror image blurs
         (the subbands rescaled towards the mean of both images' smoothed
         magnitudes, as far as ``colour`` goes).
+    texture_mask, texture_channels, texture_passes, densify :
+        As for :func:`facetex.synthesis.transform.transform`.
     region : {"head", "all"}
         ``"head"`` (default): only the head is symmetrised and the rest of
         the photograph (clothes, backdrop) stays the face's own, pixel for
@@ -108,5 +110,12 @@ def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: 
     new = x + shape * (symmetric_shape(x, layout) - x)
     mirrored = mirror(face)
     return transform_into(face, face, mirrored, new, colour=colour / 2, texture=colour / 2 if texture else 0.0,
-                          texture_options=texture_options, warp_options=warp_options, region=region,
+                          texture_options=from_keywords(TextureOptions, dict(
+                              texture_mask=texture_mask, texture_channels=texture_channels,
+                              texture_passes=texture_passes)),
+                          warp_options=WarpOptions(densify=densify), region=region,
                           regions=regions)
+
+
+#: The American spelling.
+symmetrize = symmetrise

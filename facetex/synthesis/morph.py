@@ -25,30 +25,32 @@ import numpy as np
 
 from facetex.core.errors import FacetexError
 from facetex.types.face import Face, check_compatible, resized
-from facetex.types.options import TextureOptions, WarpOptions, check_amount
+from facetex.types.options import TextureOptions, WarpOptions, check_amount, from_keywords
 from facetex.core.parallel import imap
-from facetex.geometry.warp import Mesh, densify, remap
+from facetex.geometry.warp import Mesh, remap
+from facetex.geometry.warp import densify as densify_points
 
 
-def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: TextureOptions | None = None,
-          warp_options: WarpOptions | None = None) -> Face:
+def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_mask: str = "face",
+          texture_channels: str = "luminance", texture_passes: int = 3, densify: int = 0) -> Face:
     """The blend of ``a`` and ``b`` at weight ``t`` (see the module notes); ``b`` is resized to ``a``'s size."""
     from facetex.texture.magnitudes import SigmaSum, carried_magnitudes, face_mask, match_texture
     from facetex.texture.wavelet import default_levels
 
     check_compatible([a, b])
-    t = check_amount("morph weight", t, limit=10.0)
+    t = check_amount("t", t, limit=10.0)
+    topt = from_keywords(TextureOptions, dict(texture_mask=texture_mask, texture_channels=texture_channels,
+                                             texture_passes=texture_passes))
     b = resized(b, a.size)
-    k = (warp_options or WarpOptions()).densify
+    k = WarpOptions(densify=densify).densify
     shape = (1.0 - t) * a.points + t * b.points  # exact at t = 0 and t = 1
     lines = a.template.lines
-    mesh = Mesh(densify(shape, lines, k), a.size)
-    maps = list(imap(lambda f: mesh.maps(mesh.source_vertices(densify(f.points, lines, k))), [a, b]))
+    mesh = Mesh(densify_points(shape, lines, k), a.size)
+    maps = list(imap(lambda f: mesh.maps(mesh.source_vertices(densify_points(f.points, lines, k))), [a, b]))
     ca, cb = (remap(f.pixels()[:, :, :3], *m) for f, m in zip((a, b), maps))
     out = (1.0 - np.float32(t)) * ca + np.float32(t) * cb
     template = a.template.with_points(shape)
     if texture and t not in (0.0, 1.0):  # a single image has lost nothing to restore
-        topt = texture_options or TextureOptions()
         levels = default_levels(a.size)
         target = SigmaSum()
         carried = imap(lambda fm: carried_magnitudes(fm[0].pixels()[:, :, :3], *fm[1], channels=topt.channels,
@@ -60,17 +62,24 @@ def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_options: 
     return a.evolve(template, out)
 
 
-def continuum(a: Face, b: Face, steps: int = 5, start: float = 0.0, stop: float = 1.0, **options) -> list[Face]:
+def continuum(a: Face, b: Face, steps: int = 5, start: float = 0.0, stop: float = 1.0, *, texture: bool = True,
+              texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
+              densify: int = 0) -> list[Face]:
     """``steps`` faces morphing from weight ``start`` to ``stop`` (0 = ``a``, 1 = ``b``); see :func:`morph`."""
-    if not isinstance(steps, int) or steps < 2 or steps > 1000:
-        raise FacetexError(f"a continuum needs from 2 to 1000 steps, got {steps!r}")
-    start, stop = check_amount("continuum start", start, 10.0), check_amount("continuum end", stop, 10.0)
+    if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2 or steps > 1000:
+        raise FacetexError(f"a continuum needs from 2 to 1000 steps, got {steps!r}", param="steps")
+    start, stop = check_amount("start", start, 10.0), check_amount("stop", stop, 10.0)
+    options = dict(texture=texture, texture_mask=texture_mask, texture_channels=texture_channels,
+                   texture_passes=texture_passes, densify=densify)
     a, b = a.loaded(), b.loaded()  # decoded once for every step
     return [morph(a, b, float(t), **options) for t in np.linspace(start, stop, steps)]
 
 
-def loop(faces: Sequence[Face], steps: int = 5, **options) -> list[Face]:
+def loop(faces: Sequence[Face], steps: int = 5, *, texture: bool = True, texture_mask: str = "face",
+         texture_channels: str = "luminance", texture_passes: int = 3, densify: int = 0) -> list[Face]:
     """Continua around ``faces`` and back to the first: each face once, ``steps - 1`` frames per pair."""
+    options = dict(texture=texture, texture_mask=texture_mask, texture_channels=texture_channels,
+                   texture_passes=texture_passes, densify=densify)
     faces = [f.loaded() for f in faces]
     if len(faces) < 2:
         raise FacetexError("a loop needs at least two faces")
@@ -82,8 +91,9 @@ def loop(faces: Sequence[Face], steps: int = 5, **options) -> list[Face]:
 
 
 def caricature(face: Face, norm: Face, amount: float = 0.5, *, shape: float | None = None,
-               colour: float | None = None, texture: float | None = None,
-               texture_options: TextureOptions | None = None, warp_options: WarpOptions | None = None,
+               colour: float | None = None, texture: float | None = None, texture_mode: str = "additive",
+               texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
+               texture_levels: int = 0, texture_scales: str = "half-octaves", densify: int = 0,
                regions: bool = True) -> Face:
     """``face`` moved away from ``norm`` by ``amount`` times its difference from it (eq. 4, 5, 9).
 
@@ -97,7 +107,8 @@ def caricature(face: Face, norm: Face, amount: float = 0.5, *, shape: float | No
     """
     from facetex.synthesis.transform import transform
 
-    amount = check_amount("caricature", amount)
+    amount = check_amount("amount", amount)
     parts = {n: amount if v is None else v for n, v in (("shape", shape), ("colour", colour), ("texture", texture))}
-    return transform(face, norm, face, **parts, texture_options=texture_options, warp_options=warp_options,
-                     regions=regions)
+    return transform(face, norm, face, **parts, texture_mode=texture_mode, texture_mask=texture_mask,
+                     texture_channels=texture_channels, texture_passes=texture_passes, texture_levels=texture_levels,
+                     texture_scales=texture_scales, densify=densify, regions=regions)

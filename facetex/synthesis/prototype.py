@@ -38,11 +38,12 @@ from facetex.core.errors import FacetexError
 from facetex.types.face import Face, check_compatible, resized, scale_points
 from facetex.types.layout import face_scale
 from facetex.texture.regions import can_segment
-from facetex.types.options import TextureOptions, WarpOptions
+from facetex.types.options import TextureOptions, WarpOptions, from_keywords
 from facetex.core.parallel import imap
 from facetex.core.progress import track
 from facetex.texture.magnitudes import SigmaSum, carried_magnitudes, face_box, face_mask, match_texture
-from facetex.geometry.warp import Mesh, densify, remap
+from facetex.geometry.warp import Mesh, remap
+from facetex.geometry.warp import densify as densify_points
 from facetex.texture.wavelet import default_levels
 
 
@@ -67,10 +68,10 @@ def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
 ALIGNMENTS = ("procrustes", "two-point", "none")
 
 
-def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False,
-            texture: bool = False, texture_options: TextureOptions | None = None,
-            warp_options: WarpOptions | None = None, workers: int | None = None,
-            progress: bool = False, skip_bad: bool = False, warn=None, regions: bool = True) -> Face:
+def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False, texture: bool = False,
+            texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
+            densify: int = 0, regions: bool = True, skip_bad: bool = False, workers: int | None = None,
+            progress: bool = False, warn=None) -> Face:
     """The prototype of ``faces``: shape and colour (eq. 1-3), optionally texture (eq. 6-8).
 
     Parameters
@@ -87,9 +88,11 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         Texture-enhance the prototype (eq. 6-8): every subband rescaled so its
         smoothed magnitude equals the mean of the members' (each member warped
         into the prototype shape). See :mod:`facetex.texture` for the choices.
-    texture_options : TextureOptions, optional
-        Mask, channels and passes of the texture step (``mode`` is unused here).
-    warp_options : WarpOptions, optional
+    texture_mask, texture_channels, texture_passes :
+        The texture step's mask, signal and rounds
+        (:class:`~facetex.types.options.TextureOptions`).
+    densify : int
+        Extra warp correspondences per template-line segment.
     workers : int, optional
         Threads for the per-face work (default: all CPUs).
     progress : bool
@@ -115,9 +118,10 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
     faces = list(faces)
     check_compatible(faces)
     if align not in ALIGNMENTS:
-        raise FacetexError(f"unknown alignment {align!r} (use {', '.join(ALIGNMENTS)})")
-    topt = texture_options or TextureOptions()
-    k = (warp_options or WarpOptions()).densify
+        raise FacetexError(f"unknown alignment {align!r} (use {', '.join(ALIGNMENTS)})", param="align")
+    topt = from_keywords(TextureOptions, dict(texture_mask=texture_mask, texture_channels=texture_channels,
+                                             texture_passes=texture_passes))
+    k = WarpOptions(densify=densify).densify
     size = common_size(faces, resize)
     shapes = np.stack([scale_points(f.points, f.size, size) for f in faces])
     pair = faces[0].require_layout("two-point alignment").require_pupils() if align == "two-point" else None
@@ -139,9 +143,9 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         rest = [f for i, f in enumerate(faces) if i not in bad]
         if not rest:
             raise FacetexError("no usable faces left to average")
-        return average(rest, align=align, resize=resize, texture=texture, texture_options=topt,
-                       warp_options=warp_options, workers=workers, progress=progress, skip_bad=True, warn=warn,
-                       regions=regions)
+        return average(rest, align=align, resize=resize, texture=texture, texture_mask=texture_mask,
+                       texture_channels=texture_channels, texture_passes=texture_passes, densify=densify,
+                       workers=workers, progress=progress, skip_bad=True, warn=warn, regions=regions)
     total, member_sigma = sums.total(), sums.sigma
     total *= np.float32(1.0 / len(faces))
     if texture:
@@ -191,7 +195,7 @@ class MemberFrame:
 
     @functools.cached_property
     def mesh(self) -> Mesh:
-        return Mesh(densify(self.shape, self.lines, self.densify), self.size)
+        return Mesh(densify_points(self.shape, self.lines, self.densify), self.size)
 
     def __getstate__(self):
         state = dict(self.__dict__)
@@ -205,7 +209,7 @@ class MemberFrame:
             if tuple(face.size) != tuple(self.size):
                 face = resized(face, self.size)
             own = face.native_pixels()[:, :, :3]  # an 8-bit file stays uint8: resampled and summed as it is
-            mapx, mapy = self.mesh.maps(self.mesh.source_vertices(densify(face.points, self.lines, self.densify)))
+            mapx, mapy = self.mesh.maps(self.mesh.source_vertices(densify_points(face.points, self.lines, self.densify)))
         except FacetexError as exc:
             if not self.skip_bad:
                 raise
@@ -296,8 +300,14 @@ def _iadd(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return a
 
 
-def sum_chunk(start: int, faces: Sequence[Face], frame: MemberFrame) -> MemberSum:
-    """The :class:`MemberSum` of members ``start, start + 1, ...`` in order (the map step; runs on a worker)."""
+def sum_chunk(start: int, faces: Sequence[Face], frame: MemberFrame, settings=None) -> MemberSum:
+    """The :class:`MemberSum` of members ``start, start + 1, ...`` in order (the map step; runs on a worker,
+    under the run's ``settings``)."""
+    if settings is not None:
+        from facetex.core.context import Context
+
+        with Context(settings).active():
+            return sum_chunk(start, faces, frame)
     out = MemberSum()
     for i, face in enumerate(faces, start):
         warped, sigmas, region = frame.warp(face)
@@ -346,7 +356,10 @@ def summed_members(faces: Sequence[Face], frame: MemberFrame, workers: int | Non
     starts = range(0, len(faces), CHUNK)
     client = current_cluster()
     if client is not None:
-        futures = [client.submit(sum_chunk, i, faces[i:i + CHUNK], frame, pure=False) for i in starts]
+        from facetex.core.context import current
+
+        settings = current().settings  # the run's pixel limit reaches the workers
+        futures = [client.submit(sum_chunk, i, faces[i:i + CHUNK], frame, settings, pure=False) for i in starts]
         return tree_sum(futures, lambda a, b: client.submit(combine_sums, a, b, pure=False)).result()
 
     def local_chunks():

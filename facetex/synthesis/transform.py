@@ -28,7 +28,7 @@ from facetex.geometry import alignment as align
 from facetex.core.errors import FacetexError
 from facetex.types.face import Face, check_compatible
 from facetex.types.layout import face_scale
-from facetex.types.options import TextureOptions, WarpOptions, check_amount
+from facetex.types.options import TextureOptions, WarpOptions, check_amount, from_keywords
 from facetex.texture.regions import can_segment
 from facetex.core.parallel import imap
 from facetex.texture.magnitudes import HALF_OCTAVE, RATIO_SMOOTH, Sigmas, add_target, blend_target, carried_magnitudes, face_box, face_mask, half_octave_size, match_texture, shift_target
@@ -64,36 +64,51 @@ def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.n
     return np.asarray(subject, dtype=np.float64) + amount * (p2 - p1)
 
 
-def transform(subject: Face, source: Face, destination: Face, *, shape: float = 1.0,
-              colour: float = 1.0, texture: float = 1.0, texture_options: TextureOptions | None = None,
-              warp_options: WarpOptions | None = None, region: str = "head", regions: bool = True) -> Face:
-    """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9).
+def transform(subject: Face, source: Face | None = None, destination: Face | None = None, *,
+              model=None, along=None, along_mode: str = "perceived", allow_outside_model: bool = False,
+              shape: float = 1.0, colour: float = 1.0, texture: float = 1.0, texture_mode: str = "additive",
+              texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
+              texture_levels: int = 0, texture_scales: str = "half-octaves", densify: int = 0,
+              region: str = "head", regions: bool = True) -> Face:
+    """Transform ``subject`` by the difference ``destination - source`` (eq. 4-5, 9), or along a face model.
 
     Parameters
     ----------
     subject, source, destination : Face
         The face to change and the two prototypes (each with its own image and
         points, ``(x, y)`` pixels); all with the same template layout.
+    model : FaceModel, optional
+        Instead of two prototypes: a face model with a stored direction, and ``along``
+        (see :meth:`facetex.stats.model.FaceModel.transform`).
+    along : str or (str, float), optional
+        With ``model``: the change, ``"face_age=+15"`` or ``("face_age", 15)``; a two-level covariate
+        may name its level (``"face_gender=male"``: the whole difference towards it).
+    along_mode : {"perceived", "physical"}
+        With ``model``: until the model's predictor sees the amount (default), or by the average
+        difference between faces that far apart.
+    allow_outside_model : bool
+        With ``model``: transform a face far outside the model's faces anyway.
     shape, colour : float
-        The shape amount (eq. 4) and colour amount (eq. 5).
+        The shape amount (eq. 4) and colour amount (eq. 5): 0 = none, 1 = the full prototype difference,
+        2 = caricature, -1 = the reverse direction.
     texture : float
         The texture amount (default 1). After the shape and colour transform, every
         subband of the result is rescaled towards a target smoothed magnitude
         (eq. 9) that moves this far: 0 = none, 1 = full, 0.5 = half-way (in
         magnitude for ``additive``, in log magnitude for the other modes),
-        2 = exaggerated, -1 = the opposite direction. Works with any colour
-        amount, including 0, at every level.
-    texture_options : TextureOptions, optional
-        ``mode``: ``"additive"`` (default): the target is the subject's own
-        magnitude plus ``sigma_p2 - sigma_p1``: the subject keeps its texture
-        and receives the group difference, as shape and colour do.
-        ``"relative"``: the subject's magnitude times ``sigma_p2 / sigma_p1``.
-        ``"absolute"`` (eq. 9 as printed): the destination prototype's
-        magnitude; the subject takes on the destination's texture. Every
+        2 = exaggerated, -1 = the opposite direction.
+    texture_mode : {"additive", "relative", "absolute"}
+        ``"additive"`` (default): the target is the subject's own magnitude
+        plus ``sigma_p2 - sigma_p1``: the subject keeps its texture and
+        receives the group difference, as shape and colour do. ``"relative"``:
+        the subject's magnitude times ``sigma_p2 / sigma_p1``. ``"absolute"``
+        (eq. 9 as printed): the destination prototype's magnitude. Every
         magnitude is measured in its own image and carried into the new shape
-        by that image's warp. See the README for the measurements behind the
-        default. Also ``mask``, ``channels``, ``passes``.
-    warp_options : WarpOptions, optional
+        by that image's warp.
+    texture_mask, texture_channels, texture_passes, texture_levels, texture_scales :
+        How texture is analysed and rescaled (:class:`~facetex.types.options.TextureOptions`).
+    densify : int
+        Extra warp correspondences per template-line segment.
     region : {"head", "all"}
         ``"head"`` (default): the changes apply to the head only (see
         :data:`REGIONS`); the background, clothing and any hair beyond the
@@ -112,13 +127,63 @@ def transform(subject: Face, source: Face, destination: Face, *, shape: float = 
     Face
         float32 RGB image of the subject's size (not clipped; writing clips
         to [0, 1]) and the new template.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> young, old = ft.shipped_prototype("young_textured"), ft.shipped_prototype("old_textured")
+    >>> older = ft.transform(young, young, old, texture=0)  # the young prototype by the young -> old difference
+    >>> older.size == young.size, bool(abs(older.points - old.points).max() < 1e-6)
+    (True, True)
     """
+    topt = from_keywords(TextureOptions, dict(texture_mode=texture_mode, texture_mask=texture_mask,
+                                             texture_channels=texture_channels, texture_passes=texture_passes,
+                                             texture_levels=texture_levels, texture_scales=texture_scales))
+    wopt = WarpOptions(densify=densify)
+    if model is not None:
+        if source is not None or destination is not None:
+            raise FacetexError("give either two prototypes (source and destination) or a model with along, "
+                               "not both", param="model")
+        return _along_model(subject, model, along, along_mode, allow_outside_model, shape=shape, colour=colour,
+                            texture=texture, texture_options=topt, warp_options=wopt, region=region)
+    if source is None or destination is None:
+        raise FacetexError("needs two prototypes (source and destination), or a model with along",
+                           param="source" if source is None else "destination")
     check_compatible([subject, source, destination])
     shape = check_amount("shape", shape)
     new = transformed_shape(subject.points, source.points, destination.points, shape)
     return transform_into(subject, source, destination, new, colour=colour, texture=texture,
-                          texture_options=texture_options, warp_options=warp_options, region=region,
-                          regions=regions)
+                          texture_options=topt, warp_options=wopt, region=region, regions=regions)
+
+
+def parse_along(along) -> tuple[str, str | float]:
+    """``"face_age=+15"`` or ``("face_age", 15)`` -> ``("face_age", 15.0)``; a level's name stays text
+    (``"face_gender=male"``). :class:`FacetexError` naming ``along`` otherwise."""
+    if isinstance(along, (tuple, list)) and len(along) == 2:
+        covariate, value = along
+    elif isinstance(along, str):
+        covariate, sep, value = along.partition("=")
+        if not sep:
+            covariate = ""
+    else:
+        covariate, value = "", None
+    if not covariate or value is None or (isinstance(value, str) and not value.strip()):
+        raise FacetexError(f"wants COVARIATE=AMOUNT (e.g. face_age=+15), not {along!r}", param="along")
+    try:
+        return str(covariate), float(value)
+    except (TypeError, ValueError):
+        return str(covariate), str(value).strip()
+
+
+def _along_model(subject, model, along, mode, allow_outside, **options) -> Face:
+    if along is None:
+        raise FacetexError("a transform with a model needs a direction, COVARIATE=AMOUNT "
+                           "(e.g. face_age=+15)", param="along")
+    if not hasattr(model, "transform"):  # a FaceModel (this layer does not read model files)
+        raise FacetexError(f"must be a face model (facetex.FaceModel.load(path)), got {model!r}", param="model")
+    covariate, amount = parse_along(along)
+    amount = model.amount_of(covariate, amount)
+    return model.transform(subject, covariate, amount, mode=mode, allow_outside=allow_outside, **options)
 
 
 def transform_into(subject: Face, source: Face, destination: Face, new: np.ndarray, *, colour: float = 1.0,

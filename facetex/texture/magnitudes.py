@@ -70,6 +70,7 @@ import numpy as np
 from facetex.texture import wavelet
 from facetex.types.layout import Layout, face_scale
 from facetex.geometry.masks import distance_to_zero
+from facetex.core.context import current
 from facetex.core.parallel import imap
 from facetex.types.template import Template
 from facetex.geometry.warp import remap
@@ -218,17 +219,17 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
     ``2**levels``, so every level keeps the whole image's samples. With
     ``reuse``, a read-only image (a prototype decoded once and shared by
     every item of a job, see :func:`facetex.io.images.read_image_cached`) is
-    analysed once: the last few results are kept. ``half``: of that part resampled half an octave
+    analysed once: the run keeps the last few (:attr:`Context.analyses
+    <facetex.core.context.Context>`). ``half``: of that part resampled half an octave
     down (:func:`half_octave`).
     """
     key = (id(image), tuple(int(v) for v in box), channels, int(levels), bool(half))
     shared = reuse and not image.flags.writeable
+    cache = current().analyses
     if shared:
-        with _OWN_LOCK:
-            hit = _OWN_CACHE.pop(key, None)
-            if hit is not None and hit[0]() is image:
-                _OWN_CACHE[key] = hit  # most recently used last
-                return hit[1]
+        hit = cache.get(key)
+        if hit is not None and hit[0]() is image:
+            return hit[1]
     x, y, w, h = box
     part = image[y:y + h, x:x + w, :3]
     if part.dtype == np.uint8:
@@ -239,17 +240,8 @@ def own_magnitudes(image: np.ndarray, box: tuple[int, int, int, int], *, channel
     if shared:
         import weakref
 
-        with _OWN_LOCK:
-            _OWN_CACHE[key] = (weakref.ref(image), sigmas)
-            while len(_OWN_CACHE) > OWN_CACHE_ENTRIES:
-                _OWN_CACHE.pop(next(iter(_OWN_CACHE)))
+        cache.put(key, (weakref.ref(image), sigmas))
     return sigmas
-
-
-#: Analyses of shared read-only images kept (a job's prototypes, at octaves and half octaves).
-OWN_CACHE_ENTRIES = 8
-_OWN_CACHE: dict = {}
-_OWN_LOCK = __import__("threading").Lock()
 
 
 def _remap_field(s: np.ndarray, mx: np.ndarray, my: np.ndarray) -> np.ndarray:

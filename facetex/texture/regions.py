@@ -46,6 +46,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+from facetex.core.context import current
 from facetex.types.layout import Layout, face_scale
 
 #: The classes, in the order of the membership channels.
@@ -455,6 +456,10 @@ class RegionColours:
         return {"format": np.array(self.FORMAT), "weight": as8(self.weight), "colour": as8(self.colour),
                 "scale": np.array(self.scale), "size": np.array(self.size)}
 
+    def png_chunk(self) -> tuple[bytes, bytes]:
+        """``(kind, body)``: the PNG chunk a prototype's image carries these in (:data:`REGIONS_CHUNK`)."""
+        return REGIONS_CHUNK, self.to_bytes()
+
     def to_bytes(self) -> bytes:
         """The stored form as ``.npz`` bytes (what a prototype's PNG carries, :data:`REGIONS_CHUNK`)."""
         import io
@@ -587,9 +592,9 @@ def prototype_colours(face, layout: Layout | None = None) -> RegionColours:
     if face.regions is not None:
         return face.regions
     key = _cache_key(face)
+    cache = current().regions
     if key is not None:
-        with _LOCK:
-            hit = _CACHE.get(key)
+        hit = cache.get(key)
         if hit is not None and (hit[0] is None or hit[0]() is face.image):
             return hit[1]
     found = None
@@ -608,10 +613,7 @@ def prototype_colours(face, layout: Layout | None = None) -> RegionColours:
     if key is not None:
         import weakref
 
-        with _LOCK:
-            _CACHE[key] = (None if face.image is None else weakref.ref(face.image), found)
-            while len(_CACHE) > CACHE_ENTRIES:
-                _CACHE.pop(next(iter(_CACHE)))
+        cache.put(key, (None if face.image is None else weakref.ref(face.image), found))
     return found
 
 
@@ -625,9 +627,3 @@ def _cache_key(face) -> tuple | None:
     except OSError:
         return None
     return ("file", str(face.path.resolve()), st.st_size, st.st_mtime_ns, pts)
-
-
-#: Region colours of shared prototypes kept (a job's prototypes are read once).
-CACHE_ENTRIES = 8
-_CACHE: dict = {}
-_LOCK = __import__("threading").Lock()

@@ -15,7 +15,6 @@ a field ``mode`` of :class:`TextureOptions` is ``--texture-mode`` (prefix
 
 from __future__ import annotations
 
-import argparse
 import math
 from dataclasses import dataclass, field, fields
 
@@ -79,15 +78,15 @@ class TextureOptions:
 
     def __post_init__(self):
         if not isinstance(self.levels, int) or isinstance(self.levels, bool) or not 0 <= self.levels <= 20:
-            raise FacetexError(f"texture levels must be a whole number from 0 to 20, got {self.levels!r}")
+            raise FacetexError(f"must be a whole number from 0 to 20, got {self.levels!r}", param="texture_levels")
         if self.mask == "none":
             object.__setattr__(self, "mask", None)
-        _choice("texture mode", self.mode, MODES)
-        _choice("texture mask", self.mask, ("face", None))
-        _choice("texture channels", self.channels, ("luminance", "rgb"))
-        _choice("texture scales", self.scales, ("half-octaves", "octaves"))
+        _choice("texture_mode", self.mode, MODES)
+        _choice("texture_mask", self.mask, ("face", None))
+        _choice("texture_channels", self.channels, ("luminance", "rgb"))
+        _choice("texture_scales", self.scales, ("half-octaves", "octaves"))
         if not isinstance(self.passes, int) or isinstance(self.passes, bool) or not 1 <= self.passes <= 10:
-            raise FacetexError(f"texture passes must be a whole number from 1 to 10, got {self.passes!r}")
+            raise FacetexError(f"must be a whole number from 1 to 10, got {self.passes!r}", param="texture_passes")
 
     @property
     def uses_source(self) -> bool:
@@ -112,66 +111,65 @@ class WarpOptions:
 
     def __post_init__(self):
         if not isinstance(self.densify, int) or isinstance(self.densify, bool) or not 0 <= self.densify <= 20:
-            raise FacetexError(f"densify must be a whole number from 0 to 20, got {self.densify!r}")
+            raise FacetexError(f"must be a whole number from 0 to 20, got {self.densify!r}", param="densify")
 
 
-def _choice(what: str, value, allowed) -> None:
+def _choice(param: str, value, allowed) -> None:
     if value not in allowed:
         names = ", ".join("none" if a is None else a for a in allowed)
-        raise FacetexError(f"unknown {what} {value!r} (use {names})")
+        raise FacetexError(f"unknown value {value!r} (use {names})", param=param)
 
 
 def check_amount(name: str, value, limit: float = 100.0) -> float:
-    """``value`` as a float if it is a finite amount within ``[-limit, limit]``, else :class:`FacetexError`.
+    """``value`` as a float if it is a finite amount within ``[-limit, limit]``, else :class:`FacetexError`
+    naming the parameter ``name``.
 
     >>> check_amount("shape", "0.5")
     0.5
     """
     try:
-        v = float(value)
+        v = float(value) if not isinstance(value, bool) else math.nan
     except (TypeError, ValueError):
-        raise FacetexError(f"{name} amount must be a number, got {value!r}") from None
+        raise FacetexError(f"must be a number, got {value!r}", param=name) from None
     if not math.isfinite(v) or abs(v) > limit:
-        raise FacetexError(f"{name} amount must be a finite number between -{limit:g} and {limit:g}, got {value!r}")
+        raise FacetexError(f"must be a finite number between -{limit:g} and {limit:g}, got {value!r}", param=name)
     return v
 
 
-# --------------------------------------------------------------------------- command line
+# --------------------------------------------------------------------------- flat keywords
 
-def _flag(cls, name: str) -> str:
-    return "--" + "-".join(p for p in (cls.PREFIX, name) if p).replace("_", "-")
+def keywords(cls) -> dict:
+    """The flat keywords of an option type, with their defaults: ``texture_mode`` for the ``mode`` of
+    :class:`TextureOptions` (prefix ``texture``), ``densify`` for :class:`WarpOptions` (no prefix). They are
+    the parameters of every verb that takes these options, in Python, on the command line (``--texture-mode``)
+    and in job files.
+
+    >>> keywords(TextureOptions)["texture_mode"]
+    'additive'
+    """
+    return {_key(cls, f.name): ("none" if f.default is None else f.default) for f in fields(cls)}
 
 
-def _dest(cls, name: str) -> str:
+def from_keywords(cls, values: dict):
+    """The ``cls`` options from flat keywords (see :func:`keywords`; others are ignored); errors name the keyword.
+
+    >>> from_keywords(TextureOptions, {"texture_mode": "relative", "shape": 1}).mode
+    'relative'
+    """
+    known = {_key(cls, f.name): f.name for f in fields(cls)}
+    try:
+        return cls(**{known[k]: v for k, v in values.items() if k in known})
+    except FacetexError as exc:
+        raise FacetexError(exc.reason, exc.path, param=exc.param) from None
+
+
+def _key(cls, name: str) -> str:
     return "_".join(p for p in (cls.PREFIX, name) if p)
 
 
-def add_arguments(parser: argparse.ArgumentParser, cls, only: tuple[str, ...] | None = None,
-                  aliases: dict[str, list[str]] | None = None) -> None:
-    """Add ``cls``'s fields (or the ones named in ``only``) as options of ``parser``."""
+def field_help(cls, name: str) -> dict:
+    """A field's help, choices, type and metavar (for the verbs' parameter declarations)."""
     for f in fields(cls):
-        if only is not None and f.name not in only:
-            continue
-        meta = f.metadata
-        flags = [_flag(cls, f.name)] + (aliases or {}).get(f.name, [])
-        kwargs = {"dest": _dest(cls, f.name), "default": "none" if f.default is None else f.default,
-                  "help": meta["help"]}
-        if meta.get("choices"):
-            kwargs["choices"] = list(meta["choices"])
-        if meta.get("type"):
-            kwargs["type"] = meta["type"]
-        if meta.get("metavar"):
-            kwargs["metavar"] = meta["metavar"]
-        parser.add_argument(*flags, **kwargs)
-
-
-def from_arguments(cls, args: argparse.Namespace):
-    """The ``cls`` options held by a parsed namespace (fields absent from it keep their defaults)."""
-    values = {f.name: getattr(args, _dest(cls, f.name)) for f in fields(cls) if hasattr(args, _dest(cls, f.name))}
-    return cls(**values)
-
-
-def from_mapping(cls, values: dict):
-    """The ``cls`` options from a mapping of destination names (``texture_mode``...), e.g. a job file."""
-    known = {_dest(cls, f.name): f.name for f in fields(cls)}
-    return cls(**{known[k]: v for k, v in values.items() if k in known})
+        if _key(cls, f.name) == name:
+            return dict(f.metadata)
+    raise KeyError(name)

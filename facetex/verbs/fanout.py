@@ -9,6 +9,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Sequence
 
+from facetex.core.context import current
 from facetex.core.errors import FacetexError
 from facetex.core.files import make_folder
 from facetex.core.parallel import imap
@@ -89,7 +90,7 @@ def run_each(fn: Callable, items: Sequence, *, names: Sequence[str] | None = Non
             fn(item)
             return name, None
         except FacetexError as exc:
-            msg = str(exc)
+            msg = current().explain(exc)
             return name, msg if exc.path is not None else f"{name}: {msg}"
         except MemoryError:
             return name, f"{name}: out of memory"
