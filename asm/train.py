@@ -50,8 +50,8 @@ def _layout_for_faces(faces: Sequence[Face], layout: Layout | None) -> Layout:
     n = faces[0].template.n_points
     layout = layout or faces[0].layout
     if layout is None:
-        raise FacetexError(f"training needs the template's layout, and no layout with {n} points is known "
-                           "(give one with --layout FILE.json)", faces[0].path)
+        raise FacetexError(f"training needs the template's layout, and no layout with {n} points is known",
+                           faces[0].path, hint="layout")
     if layout.n_points != n:
         raise FacetexError(f"the layout {layout.name} has {layout.n_points} points but the faces have {n}")
     layout.require_pupils()

@@ -53,7 +53,6 @@ from .instruments import (AgeProxy, Frame, IdentityProxy, ModelAgeProxy, Pattern
 from facetex.types.face import Face
 from facetex.io.faces import read_face
 from facetex.stats.model import ModelFrame
-from facetex.types.options import TextureOptions
 from facetex.core.parallel import imap
 from facetex.synthesis.prototype import average
 from facetex.synthesis.transform import transform
@@ -192,7 +191,7 @@ def main() -> None:
         opt = dict(SETTINGS[label])
         plain = opt.pop("plain", False)
         texture = opt.pop("texture", 1.0)
-        topt = TextureOptions(**opt) if opt else None
+        topt = {f"texture_{k}": v for k, v in opt.items()}  # transform's keywords
         src, dst = protos["young", not plain], protos["old", not plain]
         cells = {}
         t1 = time.perf_counter()
@@ -203,7 +202,7 @@ def main() -> None:
             subjects = group[: args.subjects or None]
             ratios = {r.name: [] for r in reads}
             for k in subjects:
-                out = transform(faces[k].loaded(), p1, p2, texture=texture, texture_options=topt)
+                out = transform(faces[k].loaded(), p1, p2, texture=texture, **topt)
                 feats = [r.describe(out) for r in reads]
                 for r, f in zip(reads, feats):
                     ratios[r.name].append(r.ratio(k, f, sign))

@@ -34,7 +34,7 @@ import numpy as np
 
 from .common import ages, DATA, table
 from facetex.io.faces import read_face
-from facetex.types.options import MODES, TextureOptions
+from facetex.types.options import MODES
 from facetex.synthesis.prototype import average
 from facetex.texture.magnitudes import face_mask, luminance, mean_in_mask, smoothed_magnitudes, warped_magnitudes
 from facetex.synthesis.transform import transform
@@ -67,7 +67,7 @@ def main() -> None:
         m_before = mean_in_mask(before, mask)[:3]
         m_old, m_young = mean_in_mask(carried(base, old), mask)[:3], mean_in_mask(carried(base, young), mask)[:3]
         for mode in rows:
-            res = transform(s, young, old, texture=1.0, texture_options=TextureOptions(mode=mode))
+            res = transform(s, young, old, texture=1.0, texture_mode=mode)
             after = sig(res.image)
             m_after = mean_in_mask(after, mask)[:3]
             progress = np.log(m_after / m_before) / np.log(m_old / m_young)

@@ -298,7 +298,7 @@ def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path,
 
     import cv2
 
-    from facetex.cli.main import main
+    from facetex.cli.commands import main
     from facetex.io.images import read_image, write_image
 
     photos = tmp_path / "photos"
@@ -330,7 +330,7 @@ def test_delineate_writes_a_quality_table_flags_and_highlights(london, tmp_path,
 
 
 def test_several_faces_in_one_photograph_and_none(london, tmp_path, capsys):
-    from facetex.cli.main import main
+    from facetex.cli.commands import main
     from facetex.io.faces import read_face
     from facetex.geometry.affine import resize
     from facetex.io.images import write_image
@@ -374,7 +374,7 @@ def test_training_and_delineating_with_a_forty_point_user_layout(london, tmp_pat
     import json
 
     from asm.evaluate import nme
-    from facetex.cli.main import main
+    from facetex.cli.commands import main
     from facetex.types.layout import load_layout
     from facetex.io.tem import read_tem
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from conftest import grid_points, smooth_image
-from facetex.cli.main import main
+from facetex.cli.commands import main
 from facetex.io.images import read_image, write_image
 from facetex.types.template import Template
 from facetex.io.tem import read_tem, write_tem
@@ -175,7 +175,7 @@ def test_demo_runs_without_data(tmp_path, capsys):
     assert code == 0, err
     fig = read_image(tmp_path / "demo" / "demo_figure.png")
     assert fig.shape[1] > 1.4 * fig.shape[0]  # rows of panels
-    from facetex.cli.demo import shipped_prototype
+    from facetex.io.faces import shipped_prototype
     young, old = shipped_prototype("young"), shipped_prototype("old")
     # the photograph was delineated: a full template on the face (Eileen Collins, face ~ x 170-300, y 50-200)
     tem = read_tem(tmp_path / "demo" / "astronaut.tem")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from facetex.cli.main import main
+from facetex.cli.commands import main
 from facetex.io.faces import read_face, write_face
 from facetex.geometry.affine import align, crop, rotate
 from facetex.io.images import read_image, to_uint8

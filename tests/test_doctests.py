@@ -1,16 +1,31 @@
-"""The examples in the docstrings run and give what they say."""
+"""The examples in the docstrings run and give what they say: every module of the package, collected.
+
+The public names' examples are required (tests/test_api.py); any other docstring's are run too.
+"""
 
 import doctest
 import importlib
+import pkgutil
 
 import pytest
 
-MODULES = ["facetex.types.options", "facetex.geometry.fill", "facetex.geometry.masks", "facetex.io.images",
-           "facetex.stats.pca"]
+import asm
+import facetex
 
 
-@pytest.mark.parametrize("name", MODULES)
+def _modules():
+    found = [m.name for pkg, prefix in ((facetex, "facetex."), (asm, "asm."))
+             for m in pkgutil.walk_packages(pkg.__path__, prefix)]
+    return sorted(n for n in found + ["facetex", "asm"] if not n.endswith("__main__"))
+
+
+@pytest.mark.parametrize("name", _modules())
 def test_docstring_examples(name):
     module = importlib.import_module(name)
-    failures, tried = doctest.testmod(module, optionflags=doctest.ELLIPSIS)
-    assert tried > 0 and failures == 0
+    result = doctest.testmod(module, optionflags=doctest.ELLIPSIS | doctest.NORMALIZE_WHITESPACE, verbose=False,
+                             report=True)
+    assert result.failed == 0, f"{name}: {result.failed} of {result.attempted} examples failed (see above)"
+
+
+def test_the_examples_are_collected_not_listed():
+    assert len(_modules()) > 40 and "facetex.synthesis.transform" in _modules()

@@ -77,7 +77,7 @@ def _record() -> bool:
 
 @pytest.mark.data
 def test_the_fixed_commands_write_what_they_wrote_before(workdir, monkeypatch):
-    from facetex.cli.main import main
+    from facetex.cli.commands import main
 
     monkeypatch.chdir(workdir)
     got = {}
@@ -91,7 +91,7 @@ def test_the_fixed_commands_write_what_they_wrote_before(workdir, monkeypatch):
 
 @pytest.mark.data
 def test_the_demo_job_writes_what_it_wrote_before(tmp_path):
-    from facetex.cli.main import main
+    from facetex.cli.commands import main
 
     root = Path(__file__).resolve().parents[1]
     out = tmp_path / "out"

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 import training_templates
-from facetex.cli.main import main
+from facetex.cli.commands import main
 from facetex.io.faces import read_face
 from facetex.io.images import to_uint8
 from facetex.jobs.runner import MANIFEST, read_provenance

@@ -5,7 +5,7 @@ import csv
 import numpy as np
 import pytest
 
-from facetex.cli.main import main
+from facetex.cli.commands import main
 from facetex.stats.model import FaceModel
 
 

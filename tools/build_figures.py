@@ -17,7 +17,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from facetex.cli.demo import demo_subject, shipped_prototype  # noqa: E402
+from facetex.cli.demo import demo_subject  # noqa: E402
+from facetex.io.faces import shipped_prototype  # noqa: E402
 from facetex.figures.draw import contact_sheet, draw_template, label_image  # noqa: E402
 from facetex.geometry.affine import align, crop, rotate  # noqa: E402
 from facetex.io.images import write_image  # noqa: E402
@@ -34,7 +35,7 @@ def build_verbs() -> Path:
     pad = 0.35 * (hi - lo)
     x0, y0 = np.maximum(lo - pad, 0).astype(int)
     x1, y1 = np.minimum(hi + pad, np.array(face.size[::-1]) - 1).astype(int)
-    face = crop(face, x0, y0, x1 - x0, y1 - y0)
+    face = crop(face, (x0, y0, x1 - x0, y1 - y0))
     i, j = face.layout.pupils
     h, w = face.size
     frames = continuum(face, young, steps=3)

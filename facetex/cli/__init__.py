@@ -1,5 +1,5 @@
-"""The ``facetex`` command (a front end, layer 9)."""
+"""The ``facetex`` command (a front end): :func:`main` runs it; :mod:`facetex.cli.commands` builds it."""
 
-from facetex.cli.main import main
+from facetex.cli.commands import main
 
 __all__ = ["main"]

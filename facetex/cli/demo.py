@@ -12,17 +12,10 @@ from typing import Iterator
 
 import numpy as np
 
-import training_templates
-
-from facetex.io.faces import read_face, write_face
+from facetex.io.faces import shipped_prototype, write_face
 from facetex.figures.draw import draw_template, strip
 from facetex.io.images import write_image
 from facetex.synthesis.transform import transform
-
-
-def shipped_prototype(name: str):
-    """A shipped demo prototype as a :class:`~facetex.types.face.Face` (``"young"``, ``"old_textured"``...)."""
-    return read_face(training_templates.path(f"demo/{name}.png"), load=True)
 
 
 def stack_rows(rows: list[np.ndarray]) -> np.ndarray:

@@ -5,7 +5,7 @@ A :class:`Context` holds what a run of facetex shares: its :class:`Settings`
 analyses, region colours, file hashes, loaded models), the provenance that
 every PNG it writes carries, and the Dask cluster its reductions may use.
 
-Verbs and jobs receive a context explicitly (``verb.run_files(..., ctx)``);
+Verbs and jobs receive a context explicitly (``verb.run(inputs, output, values, ctx)``);
 the library code below them reads the *active* one, :func:`current`: the one
 entered with :meth:`Context.active` in this thread (and in the tasks
 :func:`facetex.core.parallel.imap` hands to its threads), else a default
@@ -42,6 +42,15 @@ class Settings:
         Images over this many pixels are refused before decoding (a decompression bomb).
     workers : int or None
         Threads for per-face work (None: every CPU this process may use).
+
+    Examples
+    --------
+    >>> Settings(workers=2).with_(max_pixels=10_000_000)
+    Settings(max_pixels=10000000, workers=2)
+    >>> Settings(workers=0)
+    Traceback (most recent call last):
+    ...
+    facetex.core.errors.FacetexError: workers: must be a whole number, 1 or more, got 0
     """
 
     max_pixels: int = DEFAULT_MAX_PIXELS
@@ -128,6 +137,17 @@ class Context:
     describe : callable
         ``describe(error) -> line``: how a front end words a :class:`~facetex.core.errors.FacetexError`
         (the command line names flags and hints; the default: the error's own text).
+
+    Examples
+    --------
+    A script that runs many faces on one thread, refusing images over 20 megapixels:
+
+    >>> import facetex as ft
+    >>> run = ft.Context(ft.Settings(max_pixels=20_000_000, workers=1))
+    >>> with run.active():
+    ...     face = ft.mirror(ft.shipped_prototype("young"))
+    >>> face.size
+    (600, 600)
     """
 
     settings: Settings = field(default_factory=Settings)

@@ -45,7 +45,8 @@ from urllib.parse import parse_qs, urlparse
 import numpy as np
 
 from facetex.core.errors import FacetexError
-from facetex.io.tem import format_tem, read_tem, tem_path_for
+from facetex.io.tem import format_tem, read_tem
+from facetex.io.names import tem_path_for
 
 STATIC = Path(__file__).resolve().parent / "static"
 MAX_BODY = 2_000_000

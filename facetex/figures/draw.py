@@ -12,6 +12,7 @@ from typing import Sequence
 import cv2
 import numpy as np
 
+from facetex.types.options import POSITIONS
 from facetex.types.template import Template
 
 
@@ -49,9 +50,6 @@ def draw_template(image: np.ndarray, template: Template, *, colour=(0.1, 0.9, 0.
                         (20, 40, 200), max(1, thick // 2 + 1), cv2.LINE_AA)
         out = img8.astype(np.float32) / 255
     return out
-
-
-POSITIONS = ("top", "bottom", "top-left", "top-right", "bottom-left", "bottom-right")
 
 
 def label_image(image: np.ndarray, text: str, *, position="top", size: float = 1.0,
@@ -213,7 +211,20 @@ def _texture_chart(members_mean: np.ndarray, prototype: np.ndarray, title: str =
 # --------------------------------------------------------------------------- the verbs
 
 def draw(face, *, lines: bool = True, points: bool = True, indices: bool = False):
-    """``face`` with its template drawn over the image (lines, points, each point's number with ``indices``).
+    """``face`` with its template drawn over the image.
+
+    Parameters
+    ----------
+    face : Face
+    lines, points : bool, optional
+        Draw the template's lines and its points (default both).
+    indices : bool, optional
+        Write each point's number beside it.
+
+    Returns
+    -------
+    Face
+        The same template over the drawn image.
 
     Examples
     --------
@@ -230,10 +241,24 @@ def draw(face, *, lines: bool = True, points: bool = True, indices: bool = False
 
 
 def label(image, text: str, *, position="top", size: float = 1.0, colour="black"):
-    """``text`` written on ``image``: a :class:`~facetex.types.face.Face` (the result is one, its template
-    kept) or an array (float32 RGB in [0, 1]). ``position``: one of :data:`POSITIONS` or an ``(x, y)``
-    pixel; ``size``: 1 is about 4 % of the image height; ``colour``: a colour name, ``#rrggbb`` or
-    ``rgb(r,g,b)`` (see :mod:`facetex.geometry.fill`).
+    """``text`` written on ``image``.
+
+    Parameters
+    ----------
+    image : Face or ndarray, shape (h, w, 3)
+        A face (its template kept) or an image, float32 RGB in [0, 1].
+    text : str
+    position : str or (x, y), optional
+        One of :data:`~facetex.types.options.POSITIONS` (default ``"top"``) or an ``(x, y)`` pixel.
+    size : float, optional
+        1 (default) is about 4 % of the image height.
+    colour : str, optional
+        A colour name, ``#rrggbb`` or ``rgb(r,g,b)`` (see :mod:`facetex.geometry.fill`).
+
+    Returns
+    -------
+    Face or ndarray
+        Whatever ``image`` was, with the text on it.
 
     Examples
     --------
@@ -254,18 +279,30 @@ def label(image, text: str, *, position="top", size: float = 1.0, colour="black"
 
 
 def sheet(images: Sequence, *, columns: int | None = None, captions="name", tile_height: int = 300) -> np.ndarray:
-    """A contact sheet: ``images`` in a grid (``columns``, default about square), each scaled to
-    ``tile_height`` pixels, with captions under them.
+    """A contact sheet: ``images`` in a grid, each scaled to ``tile_height`` pixels, captions under them.
 
-    ``images``: faces, arrays or image files. ``captions``: ``"name"`` (a face's or file's stem),
-    ``"file"`` (the file's name), ``"none"``, or one text per image.
+    Parameters
+    ----------
+    images : sequence of Face or ndarray
+        Faces or float32 RGB images (read files first, with :func:`facetex.io.images.read_image`).
+    columns : int, optional
+        Default: about square.
+    captions : {"name", "file", "none"} or sequence of str, optional
+        A face's stem (default; arrays are numbered), its file name, none, or one text per image.
+    tile_height : int, optional
+        Pixels (default 300).
+
+    Returns
+    -------
+    ndarray, shape (h, w, 3)
+        float32 RGB in [0, 1].
 
     Examples
     --------
     >>> import numpy as np
     >>> grid = sheet([np.zeros((50, 40, 3), np.float32)] * 3, captions=["a", "b", "c"], tile_height=50)
     >>> grid.shape
-    (218, 120, 3)
+    (196, 104, 3)
     """
     from pathlib import Path
 
@@ -321,6 +358,28 @@ def texture_plot(prototype, faces, *, texture_channels: str = "luminance") -> Te
     face, per level and orientation, of the prototype and of its members carried into its shape, and a chart.
 
     A plain blend sits well below its members at the fine levels; a textured prototype should match them.
+
+    Parameters
+    ----------
+    prototype : Face
+    faces : sequence of Face
+        Its members (any size; they are carried into the prototype's shape).
+    texture_channels : {"luminance", "rgb"}, optional
+        The signal compared (default luminance).
+
+    Returns
+    -------
+    TextureComparison
+        The numbers (:meth:`TextureComparison.rows`) and the chart.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> plain, textured = ft.shipped_prototype("young"), ft.shipped_prototype("young_textured")
+    >>> cmp = ft.texture_plot(plain, [textured])  # the textured one standing in for a member
+    >>> level, orientation, members, prototype, ratio = cmp.rows()[0]
+    >>> (level, orientation), bool(ratio < 0.9)  # the blend lost fine texture
+    ((1, 'x'), True)
     """
     from facetex.texture.magnitudes import texture_profile
 

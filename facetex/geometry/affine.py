@@ -68,10 +68,22 @@ def _similarity_matrix(sim) -> np.ndarray:
 
 
 def crop(face: Face, box: Sequence[int], *, fill="white") -> Face:
-    """The window ``box = (x, y, width, height)`` (whole pixels; ``(x, y)`` its top-left pixel); outside
-    the image: ``fill``.
+    """The window ``box = (x, y, width, height)`` of ``face``, its template moved with it.
 
     Whole pixels: the kept pixels are copied exactly, points move by ``(-x, -y)``.
+
+    Parameters
+    ----------
+    face : Face
+    box : (x, y, width, height) of int
+        ``(x, y)``: the window's top-left pixel (it may lie outside the image); width and height in pixels.
+    fill : str or colour, optional
+        For the window's pixels outside the image (see :func:`facetex.geometry.fill.parse_fill`).
+
+    Returns
+    -------
+    Face
+        ``height x width`` pixels; points ``(x, y)`` in the new image's pixels.
 
     Examples
     --------
@@ -99,8 +111,31 @@ def crop(face: Face, box: Sequence[int], *, fill="white") -> Face:
 
 def pad(face: Face, *, all: int | None = None, top: int | None = None, right: int | None = None,
         bottom: int | None = None, left: int | None = None, fill="white") -> Face:
-    """Add (or, negative, remove) whole pixels on each side: ``top``, ``right``, ``bottom``, ``left``, each
-    ``all`` where not given (0 without ``all``)."""
+    """Add (or, negative, remove) whole pixels on each side of ``face``.
+
+    Parameters
+    ----------
+    face : Face
+    all : int, optional
+        Pixels on every side not given on its own (default 0).
+    top, right, bottom, left : int, optional
+        Pixels on that side; negative removes them.
+    fill : str or colour, optional
+        For the new pixels.
+
+    Returns
+    -------
+    Face
+        The larger (or smaller) image; points move by ``(left, top)``.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.shipped_prototype("young")
+    >>> wider = ft.pad(face, all=10, left=50, fill="black")
+    >>> wider.size, (wider.points - face.points)[0].tolist()
+    ((620, 660), [50.0, 10.0])
+    """
     a = 0 if all is None else int(all)
     top, right, bottom, left = (a if v is None else int(v) for v in (top, right, bottom, left))
     h, w = face.size
@@ -108,10 +143,29 @@ def pad(face: Face, *, all: int | None = None, top: int | None = None, right: in
 
 
 def resize(face: Face, scale=None, width: int | None = None, height: int | None = None) -> Face:
-    """Scale the image (and points, pixel-centre convention) by ``scale`` or to ``width``/``height``.
+    """Scale the image and its points by ``scale`` or to ``width`` and/or ``height``.
 
-    ``scale`` is one factor or ``(sx, sy)``. Given one of width and height,
-    the other keeps the aspect ratio.
+    Points follow the pixel-centre convention: pixel centres are at whole coordinates, so a point
+    on a pixel's centre stays on the same feature.
+
+    Parameters
+    ----------
+    face : Face
+    scale : float or (float, float), optional
+        One factor, or ``(sx, sy)``.
+    width, height : int, optional
+        The new size in pixels; given one, the other keeps the aspect ratio.
+
+    Returns
+    -------
+    Face
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.shipped_prototype("young")
+    >>> ft.resize(face, 0.5).size, ft.resize(face, width=300, height=450).size
+    ((300, 300), (450, 300))
     """
     h, w = face.size
     if scale is not None:
@@ -132,11 +186,33 @@ def resize(face: Face, scale=None, width: int | None = None, height: int | None 
 
 
 def rotate(face: Face, degrees: float, about="image", expand: bool = False, fill="white") -> Face:
-    """Rotate by ``degrees`` counter-clockwise as seen on screen (negative: clockwise).
+    """Rotate ``face`` by ``degrees`` counter-clockwise as seen on screen (negative: clockwise).
 
-    ``about``: ``"image"`` (the image centre), ``"face"`` (the centroid of the
-    points) or an ``(x, y)`` pixel. ``expand`` grows the canvas so nothing is
-    cut off (the rotation is then about the image centre).
+    Parameters
+    ----------
+    face : Face
+    degrees : float
+        Counter-clockwise, as seen on screen.
+    about : {"image", "face"} or (x, y), optional
+        The centre: the image's (default), the centroid of the points, or an ``(x, y)`` pixel.
+    expand : bool, optional
+        Grow the canvas so that no corner is cut off (the rotation is then about the image centre).
+    fill : str or colour, optional
+        For pixels brought into view.
+
+    Returns
+    -------
+    Face
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.shipped_prototype("young")
+    >>> turned = ft.rotate(face, 10, about="face")
+    >>> bool(abs(turned.points.mean(axis=0) - face.points.mean(axis=0)).max() < 1e-6)
+    True
+    >>> ft.rotate(face, 45, expand=True).size
+    (849, 849)
     """
     if not np.isfinite(degrees):
         raise FacetexError(f"must be a finite number of degrees, got {degrees}", param="degrees")
@@ -162,10 +238,31 @@ def align(faces, *, to=None, points: Sequence[int] | None = None, reference: Fac
     """Move faces so chosen points land on given pixels, a reference's, or each other's (template and image
     together).
 
-    ``faces``: one :class:`Face` (the result is one face) or several (a list). With neither ``to`` nor
-    ``reference``, several faces are aligned to each other: their pupils exactly onto the set's mean
-    pupil positions, or with ``procrustes`` every face by the least-squares similarity onto the set's
-    Procrustes mean (:func:`set_aligner`). Otherwise each face on its own, as :func:`align_one`.
+    With neither ``to`` nor ``reference``, several faces are aligned to each other: their pupils
+    exactly onto the set's mean pupil positions, or with ``procrustes`` every face by the least-squares
+    similarity onto the set's Procrustes mean (:func:`set_aligner`). Otherwise each face on its own, as
+    :func:`align_one`.
+
+    Parameters
+    ----------
+    faces : Face or sequence of Face
+        One face (the result is one face) or several (the result is a list).
+    to : sequence of (x, y), optional
+        One target pixel (a shift) or two (the similarity that puts the two points exactly there).
+    points : sequence of int, optional
+        The point indices to move (default: the layout's pupils).
+    reference : Face, optional
+        Instead of ``to``: the same points' positions on this face (and its size as the default).
+    procrustes : bool, optional
+        Aligning a set to itself: every point, least squares, onto the set's Procrustes mean.
+    size : (height, width), optional
+        Output size (default: the reference's, else each input's).
+    fill : str or colour, optional
+        For pixels brought into view.
+
+    Returns
+    -------
+    Face or list of Face
 
     Examples
     --------

@@ -28,6 +28,14 @@ def similarity_fit(src: np.ndarray, dst: np.ndarray, weights: np.ndarray | None 
         ``s * [[cos, -sin], [sin, cos]]``.
     t : ndarray, shape (2,)
         Translation, so that ``src @ A.T + t`` best matches ``dst``.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> src = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]])
+    >>> A, t = similarity_fit(src, 2 * src + [5, 7])
+    >>> (np.round(A, 6) + 0.0).tolist(), np.round(t, 6).tolist()
+    ([[2.0, 0.0], [0.0, 2.0]], [5.0, 7.0])
     """
     src = np.asarray(src, dtype=np.float64)
     dst = np.asarray(dst, dtype=np.float64)
@@ -96,6 +104,15 @@ def procrustes(shapes: np.ndarray, *, tol: float = 1e-10, max_iter: int = 100) -
     -------
     ndarray, shape (n, 2)
         The mean shape in pixels.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> square = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+    >>> turned = 3 * square @ np.array([[0.0, -1.0], [1.0, 0.0]]).T + 5   # larger, turned and moved
+    >>> mean = procrustes(np.stack([square, turned]))
+    >>> round(float(np.linalg.norm(mean[0] - mean[2])), 6)  # a square's diagonal, at the members' mean size
+    2.828427
     """
     shapes = np.asarray(shapes, dtype=np.float64)
     if shapes.ndim != 3 or shapes.shape[2] != 2:
@@ -149,10 +166,28 @@ def frame_like_members(mean: np.ndarray, shapes: np.ndarray) -> np.ndarray:
 def mean_shape(shapes: np.ndarray, align: str = "procrustes", pair: tuple[int, int] | None = None) -> np.ndarray:
     """The prototype shape (eq. 1) of ``(N, n, 2)`` shapes, ``(x, y)`` pixels.
 
-    align : ``"procrustes"`` (generalised Procrustes mean, order-free framing),
+    Parameters
+    ----------
+    shapes : ndarray, shape (N, n, 2)
+        ``(x, y)`` pixels.
+    align : {"procrustes", "two-point", "none"}, optional
+        ``"procrustes"`` (generalised Procrustes mean, order-free framing; :func:`procrustes`),
         ``"two-point"`` (each shape moved so its points ``pair``, the pupils
         of the layout, land on the members' mean positions of those points,
         then averaged), or ``"none"`` (plain mean of the coordinates).
+    pair : (int, int), optional
+        The two points of ``"two-point"``.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a = np.array([[0.0, 0.0], [2.0, 0.0], [1.0, 2.0]])
+    >>> mean_shape(np.stack([a, a + [4, 0]]), align="none").tolist()
+    [[2.0, 0.0], [4.0, 0.0], [3.0, 2.0]]
     """
     shapes = np.asarray(shapes, dtype=np.float64)
     if align == "procrustes":

@@ -208,11 +208,41 @@ def mask(face: Face, regions: Sequence[str] = ("face", "neck", "ears"), *, fill=
          reverse: bool = False, smooth: bool = True) -> Face:
     """Keep the named regions of ``face`` and fill the rest (``reverse``: fill the regions).
 
-    ``fill``: a colour, ``"patch"`` or ``"transparent"`` (the result is RGBA
-    with the mask as alpha; write it as PNG). See :mod:`facetex.fill`.
-
     Outside the mask the result equals the fill exactly, inside it equals the
     input (with ``feather = 0``).
+
+    Parameters
+    ----------
+    face : Face
+    regions : sequence of str, optional
+        The layout's masks (default face, neck and ears; the frl layouts also have head, eyes, brows,
+        lips, teeth).
+    fill : str or colour, optional
+        A colour, ``"patch"`` (nearby skin) or ``"transparent"`` (the result is RGBA with the mask as
+        alpha; write it as PNG). See :mod:`facetex.geometry.fill`.
+    outlines : sequence of sequence of int, optional
+        Extra closed outlines through these point indices.
+    feather : float, optional
+        Soft edge width in pixels (default 0: hard).
+    expand : float, optional
+        Grow (negative: shrink) the regions by this many pixels.
+    reverse : bool, optional
+        Fill the regions instead of the rest.
+    smooth : bool, optional
+        Smooth curves through the points (default) or straight lines.
+
+    Returns
+    -------
+    Face
+        RGB, or RGBA for a transparent fill.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.shipped_prototype("young")
+    >>> cut = ft.mask(face, ["face"], fill="transparent")
+    >>> cut.image.shape[2], float(cut.image[0, 0, 3]), float(cut.image[300, 300, 3])
+    (4, 0.0, 1.0)
     """
     for name, v in (("feather", feather), ("expand", expand)):
         if not np.isfinite(v) or (name == "feather" and v < 0):

@@ -82,6 +82,14 @@ class Mesh:
         The border anchors (default: :func:`border_anchors` of ``shape``). A
         window of a larger output passes that output's anchors (in window
         coordinates), so its triangles are the larger output's.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> dst = np.array([[20.0, 20.0], [60.0, 20.0], [40.0, 60.0]])
+    >>> mesh = Mesh(dst, (80, 80))
+    >>> mesh.labels.shape, bool((mesh.labels >= 0).all())  # every pixel in a triangle
+    ((80, 80), True)
     """
 
     def __init__(self, dst_points: np.ndarray, shape: tuple[int, int], anchors: np.ndarray | None = None):
@@ -243,6 +251,16 @@ def warp(image: np.ndarray, src_points: np.ndarray, dst_points: np.ndarray,
     -------
     ndarray, shape (height, width, C), float32
         Every pixel defined (no holes, no NaN), the map one-to-one.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> img = np.zeros((60, 60, 3), np.float32); img[28:33, 18:23] = 1.0   # a dot at (20, 30)
+    >>> src = np.array([[20.0, 30.0], [40.0, 30.0], [30.0, 45.0]])
+    >>> out = warp(img, src, src + [10, 0])                             # every point 10 px right
+    >>> ys, xs = np.nonzero(out[:, :, 0] > 0.5)
+    >>> float(xs.mean()), float(ys.mean())
+    (30.0, 30.0)
     """
     if output_shape is None:
         output_shape = image.shape[:2]

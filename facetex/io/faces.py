@@ -17,7 +17,8 @@ import numpy as np
 
 from facetex.core.errors import FacetexError
 from facetex.io.images import read_image, read_image_cached, read_image_native
-from facetex.io.tem import read_tem, tem_path_for
+from facetex.io.names import IMAGE_SUFFIXES, same_file_key, tem_path_for
+from facetex.io.tem import read_tem
 from facetex.types.face import Face, check_face_size, check_points
 from facetex.types.layout import Layout, load_layout
 
@@ -51,9 +52,32 @@ def read_face(image_path: str | os.PathLike, tem_path: str | os.PathLike | None 
 
     The template is read and checked against the image size now; the pixels
     are read now only if ``load`` is true, otherwise when first needed.
-    ``layout`` (a :class:`Layout`, a shipped name or a layout file) is the
-    template's layout; by default the shipped one with that many points.
     Raises :class:`FacetexError` naming the file at fault.
+
+    Parameters
+    ----------
+    image_path : str or path
+        The image (JPEG, PNG, TIFF or BMP; 8-bit sRGB).
+    tem_path : str or path, optional
+        The template (default: beside the image, same stem, ``.tem``).
+    load : bool, optional
+        Decode the pixels now (a face used many times), not when first needed.
+    layout : Layout, str or path, optional
+        The template's layout: a :class:`~facetex.types.layout.Layout`, a shipped name (``"frl_189"``)
+        or a layout file; by default the shipped one with that many points.
+
+    Returns
+    -------
+    Face
+        Points ``(x, y)`` pixels, origin top-left, as in the file.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> face = ft.read_face(training_templates.path("demo/young.png"))
+    >>> face.size, face.template.n_points, face.layout.name, face.image is None
+    ((600, 600), 189, 'frl_189', True)
     """
     lay = None if layout is None else load_layout(layout)
     image_path = Path(image_path)
@@ -87,6 +111,27 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
     """Write ``face`` as an image and its ``.tem`` beside it (same stem), as one unit.
 
     Both files appear together or not at all (:func:`~facetex.core.files.atomic_write_files`).
+
+    Parameters
+    ----------
+    image_path : str or path
+        The image to write; its suffix picks the format (.png, .jpg, .tif, .bmp). A PNG also carries a
+        prototype's member regions and, in a job, how it was made.
+    face : Face
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import facetex as ft
+    >>> out = Path(tempfile.mkdtemp()) / "young.png"
+    >>> ft.write_face(out, ft.shipped_prototype("young"))
+    >>> sorted(p.name for p in out.parent.iterdir())
+    ['young.png', 'young.tem']
     """
     from facetex.core.files import atomic_write_files
     from facetex.io.images import check_image_name, encode_image
@@ -103,7 +148,6 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
     atomic_write_files({image_path: data, tem_path_for(image_path): format_tem(face.template).encode("utf-8")})
 
 
-IMAGE_SUFFIXES = (".jpg", ".jpeg", ".png", ".tif", ".tiff", ".bmp")
 
 
 def folder_images(folder: Path, with_template: bool = False) -> list[Path]:
@@ -127,7 +171,7 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
         else:
             found = [p]
         for q in found:
-            key = _key(q)
+            key = same_file_key(q)
             if key in seen:
                 if warn:
                     warn(f"{q}: listed more than once; used once")
@@ -137,13 +181,6 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
     return out
 
 
-def _key(p: Path) -> str:
-    try:
-        return str(p.resolve())
-    except OSError:
-        return str(p.absolute())
-
-
 def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, layout=None,
                warn: Callable[[str], None] | None = None):
     """The :class:`~facetex.types.face.Face` of every input (templates read and checked, pixels on disk).
@@ -151,6 +188,30 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
     With ``skip_bad`` every bad face is reported through ``warn`` and left
     out. Otherwise one bad face raises its own :class:`FacetexError`; several
     are each reported, then one error says how many.
+
+    Parameters
+    ----------
+    paths : iterable of str or path
+        Images (each with its ``.tem`` beside it) or folders of them (their delineated images, sorted).
+    skip_bad : bool, optional
+        Leave out faces that cannot be read, reporting each.
+    layout : Layout, str or path, optional
+        As for :func:`read_face`.
+    warn : callable, optional
+        ``warn(line)``: where skipped faces are reported (default: the run's report, standard error).
+
+    Returns
+    -------
+    list of Face
+        Pixels still on disk (read when first needed).
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = ft.read_faces([training_templates.path("demo")])
+    >>> [f.name for f in faces]
+    ['old', 'old_textured', 'young', 'young_textured']
     """
     from facetex.io.faces import read_face
 
@@ -180,6 +241,17 @@ def _stderr(line: str) -> None:
 def shipped_prototype(name: str) -> Face:
     """A prototype that ships with facetex (``"young"``, ``"old"``, ``"young_textured"``, ``"old_textured"``),
     built from the Face Research Lab London Set (see ``training_templates/NOTICE``), in memory.
+
+    Parameters
+    ----------
+    name : {"young", "old", "young_textured", "old_textured"}
+        The 23 faces aged 22 or less and the 17 aged 35 or more; plain blends or texture-enhanced
+        (eq. 6-8).
+
+    Returns
+    -------
+    Face
+        600 x 600 pixels, 189 points (``frl_189``), the members' regions carried.
 
     Examples
     --------

@@ -103,6 +103,24 @@ def read_image(path: str | os.PathLike) -> np.ndarray:
     and truncated or damaged PNG and JPEG files before the decoder runs.
     Raises :class:`FacetexError` naming the file if it is missing,
     unreadable, not an image, damaged or too large.
+
+    Parameters
+    ----------
+    path : str or path
+        JPEG, PNG, TIFF or BMP, 8-bit (or 16-bit) sRGB; grey and RGBA images come as RGB.
+
+    Returns
+    -------
+    ndarray, shape (height, width, 3)
+        float32 RGB in [0, 1], full resolution.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> img = ft.read_image(training_templates.path("demo/young.png"))
+    >>> img.shape, img.dtype, bool(0 <= img.min() and img.max() <= 1)
+    ((600, 600, 3), dtype('float32'), True)
     """
     return to_float_rgb(_decode(path), path)
 
@@ -306,8 +324,28 @@ def check_image_name(path: str | os.PathLike) -> str:
 
 
 def write_image(path: str | os.PathLike, image: np.ndarray) -> None:
-    """Write float32 RGB(A) [0, 1] (or uint8) to ``path`` as 8-bit sRGB, atomically.
+    """Write an image to ``path`` as 8-bit sRGB, atomically (the file appears whole or not at all).
 
-    The format follows the extension (.png, .jpg, .tif, .bmp).
+    Parameters
+    ----------
+    path : str or path
+        The format follows the suffix (.png, .jpg, .tif, .bmp); a transparent image needs .png or .tif.
+    image : ndarray, shape (height, width, 3 or 4)
+        float32 RGB(A) in [0, 1], or uint8.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import facetex as ft
+    >>> out = Path(tempfile.mkdtemp()) / "grey.png"
+    >>> ft.write_image(out, np.full((4, 6, 3), 0.5, np.float32))
+    >>> ft.read_image(out).shape, round(float(ft.read_image(out)[0, 0, 0]), 3)
+    ((4, 6, 3), 0.502)
     """
     atomic_write_files({Path(path): encode_image(image, check_image_name(path))})

@@ -123,9 +123,25 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
 def read_tem(path: str | os.PathLike) -> Template:
     """Read a Psychomorph/WebMorph ``.tem`` file.
 
-    Returns a :class:`Template` with points as ``(x, y)`` pixels, origin
-    top-left. Raises :class:`FacetexError` naming the file if it is missing,
+    Raises :class:`FacetexError` naming the file if it is missing,
     unreadable or malformed.
+
+    Parameters
+    ----------
+    path : str or path
+
+    Returns
+    -------
+    Template
+        Points ``(x, y)`` pixels, origin top-left, and the file's lines.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> tem = ft.read_tem(training_templates.path("demo/young.tem"))
+    >>> tem.n_points, tem.points.shape
+    (189, (189, 2))
     """
     from facetex.core.files import read_bytes
 
@@ -191,14 +207,31 @@ MAX_TEM_BYTES = 50_000_000
 
 
 def write_tem(path: str | os.PathLike, template: Template) -> None:
-    """Write ``template`` to ``path`` as a ``.tem`` file, atomically."""
+    """Write ``template`` to ``path`` as a ``.tem`` file, atomically.
+
+    Parameters
+    ----------
+    path : str or path
+    template : Template
+        Points ``(x, y)`` pixels (finite), origin top-left.
+
+    Returns
+    -------
+    None
+
+    Examples
+    --------
+    >>> import tempfile
+    >>> from pathlib import Path
+    >>> import numpy as np
+    >>> import facetex as ft
+    >>> out = Path(tempfile.mkdtemp()) / "two.tem"
+    >>> ft.write_tem(out, ft.Template(np.array([[1.5, 2.0], [3.0, 4.25]])))
+    >>> ft.read_tem(out).points.tolist()
+    [[1.5, 2.0], [3.0, 4.25]]
+    """
     if not np.isfinite(template.points).all():
         raise FacetexError("refusing to write non-finite point coordinates", path)
     from facetex.core.files import atomic_write_bytes
 
     atomic_write_bytes(path, format_tem(template).encode("utf-8"))
-
-
-def tem_path_for(image_path: str | os.PathLike) -> Path:
-    """Where the template of an image lives by default: same folder and stem, ``.tem``."""
-    return Path(image_path).with_suffix(".tem")

@@ -48,7 +48,7 @@ from pathlib import Path
 
 from facetex.core.errors import FacetexError
 from facetex.io.faces import IMAGE_SUFFIXES, folder_images
-from facetex.io.tem import tem_path_for
+from facetex.io.names import tem_path_for
 
 #: Step keys that are not verb parameters.
 STEP_KEYS = {"name", "verb", "inputs", "output", "rows", "table", "max_pixels", "workers"}

@@ -35,7 +35,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from facetex.core.errors import FacetexError
-from facetex.io.tem import tem_path_for
+from facetex.io.names import tem_path_for
 from facetex.jobs.plan import Item, Plan
 
 MANIFEST = "manifest.jsonl"

@@ -29,6 +29,7 @@ from typing import Sequence
 
 import numpy as np
 
+from facetex.types.options import PARTS
 from facetex.geometry import alignment
 from facetex.core.errors import FacetexError
 from facetex.types.face import Face, downscale, scale_points
@@ -50,7 +51,6 @@ RIDGE_PENALTIES = np.logspace(-3, 3, 25)
 #: outside what the model describes (see :meth:`FaceModel.check_subject`).
 OUTSIDE_SD = 5.0
 OUTSIDE_COMPONENTS = 5  # the age (covariate) predictors' ridge penalties, chosen by inner CV
-PARTS = ("shape", "colour", "texture")
 FORMAT = "facetex-model-2"  # 2: texture features are cell means of log sigma
 
 
@@ -183,7 +183,36 @@ class ModelFrame:
 
 @dataclass
 class FaceModel:
-    """Shape, colour and texture PCAs of a set of faces, their scores and covariates."""
+    """Shape, colour and texture PCAs of a set of faces, their scores and covariates.
+
+    Made by :func:`model_build`, saved and loaded as ``.npz`` files without pickle (:meth:`save`,
+    :meth:`load`); :func:`facetex.synthesis.transform.transform` moves faces along its directions.
+
+    Attributes
+    ----------
+    frame : ModelFrame
+        The common shape frame and resolution every face is carried into.
+    parts : dict of str to PCAModel
+        ``"shape"``, ``"colour"``, ``"texture"`` (those built).
+    names : list of str
+        The members, in order.
+    scores : dict of str to ndarray, shape (n, k)
+        Each member's weights per part.
+    covariates : dict of str to ndarray, shape (n,)
+        Per member (NaN where missing); two-level text covariates coded 0 and 1 (:attr:`levels`).
+    directions, predictors : dict
+        Per covariate (:func:`model_direction`): how each part changes per unit, and the ridge predictor.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> sorted(model.parts), len(model.names)
+    (['colour', 'shape', 'texture'], 8)
+    """
 
     frame: ModelFrame
     parts: dict[str, PCAModel]
@@ -307,8 +336,8 @@ class FaceModel:
             if abs(sd[worst]) > OUTSIDE_SD:
                 raise FacetexError(f"the face lies {abs(sd[worst]):.1f} SD from the model's faces on {part} PC"
                                    f"{worst + 1} (its own faces stay within about 3): the model was built on other "
-                                   "photographs (lighting, camera, colour balance); build one from your own set "
-                                   "(facetex model build), or pass --allow-outside-model", subject.path)
+                                   "photographs (lighting, camera, colour balance); build one from your own set",
+                                   subject.path, hint="allow_outside_model")
 
     def transform(self, subject: Face, covariate: str, amount: float, *, mode: str = "perceived",
                   shape: float = 1.0, colour: float = 1.0, texture: float = 1.0, texture_options=None,
@@ -855,10 +884,25 @@ def model_build(faces: Sequence[Face], *, parts: Sequence[str] = PARTS, variance
     id_column : str
         The CSV's column naming the faces.
 
+    workers : int, optional
+        Threads (default: the run's setting, all cores).
+    progress : bool, optional
+        Show a progress bar.
+
     Returns
     -------
     FaceModel
         ``model.coding`` says how each two-level covariate is coded (0 and 1).
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> {part: m.n_components for part, m in model.parts.items()}
+    {'shape': 3, 'colour': 3, 'texture': 3}
     """
     faces = list(faces)
     if not 0 < float(variance) <= 1:
@@ -877,7 +921,32 @@ def model_build(faces: Sequence[Face], *, parts: Sequence[str] = PARTS, variance
 
 
 def model_project(model: FaceModel, faces: Sequence[Face], *, workers: int | None = None) -> dict:
-    """Every face's scores on the model's components, in SD units: ``{face name: {part: (k,) scores}}``."""
+    """Every face's scores on the model's components, in SD units.
+
+    Parameters
+    ----------
+    model : FaceModel
+    faces : sequence of Face
+        Delineated with the model's layout (points ``(x, y)`` pixels).
+    workers : int, optional
+        Threads (default: the run's setting).
+
+    Returns
+    -------
+    dict
+        ``{face name: {part: scores, shape (k,)}}``.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> scores = ft.model_project(model, faces[:1])
+    >>> list(scores), scores["old"]["shape"].shape
+    (['old'], (3,))
+    """
     from facetex.core.parallel import imap
 
     n = len(model.frame.shape)
@@ -892,8 +961,37 @@ def model_project(model: FaceModel, faces: Sequence[Face], *, workers: int | Non
 
 def model_direction(model: FaceModel, covariate: str, *, repeats: int = 20, log: bool = False) -> dict:
     """Store the direction faces change along with ``covariate`` (every part) and its predictor in ``model``,
-    and report how well the parts predict it: ``{"n", "missing", "parts": {combination: figures}, "sees"}``
-    (cross-validated r and MAE, or AUC for a two-level covariate; see :func:`predict_cv`)."""
+    and report how well the parts predict it.
+
+    Parameters
+    ----------
+    model : FaceModel
+        Changed in place: ``model.directions[covariate]`` and ``model.predictors[covariate]``.
+    covariate : str
+        One of the model's covariates (at least 5 faces with a value, 2 distinct values).
+    repeats : int, optional
+        Cross-validation repeats (default 20).
+    log : bool, optional
+        Predict the logarithm (ages: a year matters more at 20 than at 60).
+
+    Returns
+    -------
+    dict
+        ``{"n", "missing", "parts": {combination: figures}, "sees"}``: cross-validated r and MAE (or AUC
+        for a two-level covariate; see :func:`predict_cv`) per part and all together, and how much of a
+        step along the direction the predictor sees.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> report = ft.model_direction(model, "age", repeats=2)
+    >>> report["n"], sorted(model.directions["age"])
+    (8, ['colour', 'shape', 'texture'])
+    """
     if covariate not in model.covariates:
         raise FacetexError(f"the model has no covariate {covariate!r} (it has: "
                            f"{', '.join(model.covariates) or 'none; build it with covariates'})", param="covariate")
@@ -915,8 +1013,33 @@ def model_direction(model: FaceModel, covariate: str, *, repeats: int = 20, log:
 
 
 def model_render(model: FaceModel, *, shape_pc=(), colour_pc=(), texture_pc=(), clamp: bool = True) -> Face:
-    """The face at a point of model space: each part's components at the SD values given (``"1=2"`` or
-    ``{0: 2.0}``: component 1 at 2 SD; others at the mean), limited to +-3 SD unless ``clamp`` is False."""
+    """The face at a point of model space.
+
+    Parameters
+    ----------
+    model : FaceModel
+    shape_pc, colour_pc, texture_pc : dict or sequence of str, optional
+        Components at SD values: ``{0: 2.0}`` or ``["1=2"]`` put the first component at 2 SD; the others
+        stay at the mean.
+    clamp : bool, optional
+        Limit every value to +-3 SD (default).
+
+    Returns
+    -------
+    Face
+        At the model's resolution, in its frame.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> face = ft.model_render(model, shape_pc={0: 2.0})
+    >>> face.size, face.template.n_points
+    ((448, 448), 189)
+    """
     wanted = {}
     for part, given in (("shape", shape_pc), ("colour", colour_pc), ("texture", texture_pc)):
         values = dict(given) if isinstance(given, dict) else parse_pcs(list(given), part)
@@ -926,15 +1049,63 @@ def model_render(model: FaceModel, *, shape_pc=(), colour_pc=(), texture_pc=(), 
 
 
 def model_modes(model: FaceModel, *, n: int = 5, sd: float = 2.0) -> np.ndarray:
-    """A sheet of each part's first ``n`` modes at ``-sd``, 0 and ``+sd`` SD, and a scree plot (float32 RGB)."""
+    """A sheet of each part's first ``n`` modes at ``-sd``, 0 and ``+sd`` SD, and a scree plot.
+
+    Parameters
+    ----------
+    model : FaceModel
+    n : int, optional
+        Modes per part (default 5).
+    sd : float, optional
+        How far each mode is shown (default 2 SD).
+
+    Returns
+    -------
+    ndarray, shape (h, w, 3)
+        float32 RGB in [0, 1].
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> ft.model_modes(model, n=1).ndim
+    3
+    """
     if not (math.isfinite(sd) and 0 < sd <= 10):
         raise FacetexError(f"must be a finite number of SD from 0 to 10, got {sd!r}", param="sd")
     return modes_sheet(model, n, sd)
 
 
 def model_sample(model: FaceModel, n: int, *, seed: int = 0) -> list[Face]:
-    """``n`` plausible new faces: scores drawn from the model's distribution (independent per component,
-    limited to +-3 SD); the same ``seed``, the same faces."""
+    """``n`` plausible new faces: scores drawn from the model's distribution.
+
+    Parameters
+    ----------
+    model : FaceModel
+    n : int
+        How many faces.
+    seed : int, optional
+        The same seed, the same faces.
+
+    Returns
+    -------
+    list of Face
+        Each component drawn independently, limited to +-3 SD.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    >>> faces += [ft.mirror(f) for f in faces]  # eight faces: old, old textured, young, young textured, mirrored
+    >>> model = ft.model_build(faces, covariates={"age": [40, 40, 20, 20] * 2})
+    >>> a, b = ft.model_sample(model, 2, seed=1)
+    >>> bool((ft.model_sample(model, 1, seed=1)[0].image == a.image).all())
+    True
+    """
     if n < 1:
         raise FacetexError(f"must be at least 1, not {n}", param="n")
     return [model.render(w) for w in sample_weights(model, n, seed)]

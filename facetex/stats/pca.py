@@ -51,6 +51,21 @@ class PCAModel:
     total_variance : float
         Variance of the training samples summed over all ``d`` dimensions.
     n_samples : int
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> rng = np.random.default_rng(0)
+    >>> samples = rng.normal(size=(200, 1)) * [3.0, 0.0, 1.0] + rng.normal(scale=0.01, size=(200, 3))
+    >>> model = PCAModel.fit(samples, 0.99)
+    >>> model.n_components, np.round(np.abs(model.components[0]), 2).tolist()
+    (1, [0.95, 0.0, 0.32])
+    >>> x = model.instance([2.0])               # the mean plus 2 along the first component
+    >>> bool(np.allclose(model.project(x), [2.0]))
+    True
+    >>> sd = float(np.sqrt(model.variances[0]))
+    >>> bool(np.allclose(model.component(0, 2.0 / sd), x))  # the same, as a scale in standard deviations
+    True
     """
 
     mean: np.ndarray

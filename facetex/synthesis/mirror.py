@@ -29,7 +29,27 @@ def mirror_points(points: np.ndarray, width: int, layout: Layout) -> np.ndarray:
 
 
 def mirror(face: Face) -> Face:
-    """The left-right mirror image of ``face``, points relabelled (image-left stays image-left)."""
+    """The left-right mirror image of ``face``, its points relabelled by the layout's pairs.
+
+    Parameters
+    ----------
+    face : Face
+        Needs a layout with mirror pairs.
+
+    Returns
+    -------
+    Face
+        Point ``i`` of the result is the mirror image of ``i``'s partner, so the image-left eye is still
+        the image-left eye.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.shipped_prototype("young")
+    >>> back = ft.mirror(ft.mirror(face))
+    >>> bool((back.image == face.image).all()), bool(abs(back.points - face.points).max() < 1e-9)
+    (True, True)
+    """
     layout = face.require_layout("mirror")
     pts = mirror_points(face.points, face.size[1], layout)
     return face.evolve(face.template.with_points(pts), np.ascontiguousarray(face.pixels()[:, ::-1]))
@@ -97,10 +117,21 @@ def symmetrise(face: Face, shape: float = 1.0, colour: float = 1.0, *, texture: 
         At ``shape = 1`` the template is exactly symmetric under the layout's
         pairs; at ``shape = colour = 1`` so is the image inside the face.
 
+    Notes
+    -----
     The face and its mirror image are the two ends of a transform
     (:func:`facetex.synthesis.transform.transform_into`): the new shape is the exactly
     symmetric one moved ``shape`` of the way, the colour ``colour / 2`` of
     the way from the face to its mirror image.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.resize(ft.shipped_prototype("young"), 0.5)
+    >>> sym = ft.symmetrise(face, colour=0)
+    >>> from facetex.synthesis.mirror import symmetric_shape
+    >>> bool(abs(symmetric_shape(sym.points, sym.layout) - sym.points).max() < 1e-6)
+    True
     """
     from facetex.synthesis.transform import transform_into
 

@@ -33,7 +33,33 @@ from facetex.geometry.warp import densify as densify_points
 
 def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_mask: str = "face",
           texture_channels: str = "luminance", texture_passes: int = 3, densify: int = 0) -> Face:
-    """The blend of ``a`` and ``b`` at weight ``t`` (see the module notes); ``b`` is resized to ``a``'s size."""
+    """The blend of ``a`` and ``b`` at weight ``t`` in shape, colour and texture (see the module notes).
+
+    Parameters
+    ----------
+    a, b : Face
+        Faces of one layout; ``b`` is resized to ``a``'s size.
+    t : float
+        0 = ``a``, 1 = ``b`` (exactly, in shape and pixels); outside [0, 1] extrapolates.
+    texture : bool, optional
+        Restore the texture the blend loses (the weighted mean of both faces' smoothed magnitudes).
+    texture_mask, texture_channels, texture_passes, densify : optional
+        As for :func:`facetex.synthesis.transform.transform`.
+
+    Returns
+    -------
+    Face
+        ``a``'s size; points ``(x, y)`` pixels ``(1 - t) x_a + t x_b``.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> young = ft.resize(ft.shipped_prototype("young"), 0.5)
+    >>> old = ft.resize(ft.shipped_prototype("old"), 0.5)
+    >>> half = ft.morph(young, old, 0.5)
+    >>> bool(abs(half.points - (young.points + old.points) / 2).max() < 1e-9)
+    True
+    """
     from facetex.texture.magnitudes import SigmaSum, carried_magnitudes, face_mask, match_texture
     from facetex.texture.wavelet import default_levels
 
@@ -65,7 +91,33 @@ def morph(a: Face, b: Face, t: float, *, texture: bool = True, texture_mask: str
 def continuum(a: Face, b: Face, steps: int = 5, start: float = 0.0, stop: float = 1.0, *, texture: bool = True,
               texture_mask: str = "face", texture_channels: str = "luminance", texture_passes: int = 3,
               densify: int = 0) -> list[Face]:
-    """``steps`` faces morphing from weight ``start`` to ``stop`` (0 = ``a``, 1 = ``b``); see :func:`morph`."""
+    """``steps`` faces morphing from weight ``start`` to ``stop`` (0 = ``a``, 1 = ``b``); see :func:`morph`.
+
+    Parameters
+    ----------
+    a, b : Face
+    steps : int, optional
+        How many faces, evenly spaced (2 to 1000; default 5).
+    start, stop : float, optional
+        The first and last weights (default 0 and 1).
+    texture : bool, optional
+        As for :func:`morph`.
+    texture_mask, texture_channels, texture_passes, densify : optional
+        As for :func:`facetex.synthesis.transform.transform`.
+
+    Returns
+    -------
+    list of Face
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> young = ft.resize(ft.shipped_prototype("young"), 0.25)
+    >>> old = ft.resize(ft.shipped_prototype("old"), 0.25)
+    >>> frames = ft.continuum(young, old, steps=3, texture=False)
+    >>> len(frames), bool((frames[0].image == young.image).all())
+    (3, True)
+    """
     if isinstance(steps, bool) or not isinstance(steps, int) or steps < 2 or steps > 1000:
         raise FacetexError(f"a continuum needs from 2 to 1000 steps, got {steps!r}", param="steps")
     start, stop = check_amount("start", start, 10.0), check_amount("stop", stop, 10.0)
@@ -77,7 +129,31 @@ def continuum(a: Face, b: Face, steps: int = 5, start: float = 0.0, stop: float 
 
 def loop(faces: Sequence[Face], steps: int = 5, *, texture: bool = True, texture_mask: str = "face",
          texture_channels: str = "luminance", texture_passes: int = 3, densify: int = 0) -> list[Face]:
-    """Continua around ``faces`` and back to the first: each face once, ``steps - 1`` frames per pair."""
+    """Continua around ``faces`` and back to the first: each face once, ``steps - 1`` frames per pair.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        Two or more faces of one layout, in order.
+    steps : int, optional
+        Frames per continuum, its two ends included (default 5).
+    texture : bool, optional
+        As for :func:`morph`.
+    texture_mask, texture_channels, texture_passes, densify : optional
+        As for :func:`facetex.synthesis.transform.transform`.
+
+    Returns
+    -------
+    list of Face
+        ``len(faces) * (steps - 1)`` frames; the last one leads back to the first.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> faces = [ft.resize(ft.shipped_prototype(n), 0.25) for n in ("young", "old")]
+    >>> len(ft.loop(faces, steps=3, texture=False))
+    4
+    """
     options = dict(texture=texture, texture_mask=texture_mask, texture_channels=texture_channels,
                    texture_passes=texture_passes, densify=densify)
     faces = [f.loaded() for f in faces]
@@ -101,9 +177,38 @@ def caricature(face: Face, norm: Face, amount: float = 0.5, *, shape: float | No
     ``x' = x + amount (x - fit(x_norm))`` and likewise for colour and (in
     log smoothed magnitude) texture. ``shape``, ``colour`` and ``texture``
     override ``amount`` for one part. Negative amounts give anti-caricatures
-    (towards the norm; -1 reaches it). ``regions``: as for
-    :func:`~facetex.synthesis.transform.transform` (the face's own difference from the
-    norm, class by class beyond the face proper).
+    (towards the norm; -1 reaches it).
+
+    Parameters
+    ----------
+    face : Face
+    norm : Face
+        The norm, usually a prototype of the face's population.
+    amount : float, optional
+        How far: 0.5 (default) = half the face's difference from the norm again; -1 = the norm.
+    shape, colour, texture : float, optional
+        One part's amount instead of ``amount``.
+    texture_mode, texture_mask, texture_channels, texture_passes, texture_levels, texture_scales, densify : optional
+        As for :func:`facetex.synthesis.transform.transform`.
+    regions : bool, optional
+        As for :func:`~facetex.synthesis.transform.transform`: beyond the face proper, skin by skin's
+        difference and hair by hair's.
+
+    Returns
+    -------
+    Face
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> face = ft.resize(ft.shipped_prototype("old"), 0.5)
+    >>> norm = ft.resize(ft.shipped_prototype("young"), 0.5)
+    >>> more = ft.caricature(face, norm, 0.5, colour=0, texture=0)
+    >>> def apart(f):  # mean distance from the norm's shape fitted onto f (pixels)
+    ...     A, t = ft.similarity_fit(norm.points, f.points)
+    ...     return ((f.points - (norm.points @ A.T + t)) ** 2).sum(axis=1).mean() ** 0.5
+    >>> round(float(apart(more) / apart(face)), 2)  # 1 + amount
+    1.5
     """
     from facetex.synthesis.transform import transform
 

@@ -38,7 +38,7 @@ from facetex.core.errors import FacetexError
 from facetex.types.face import Face, check_compatible, resized, scale_points
 from facetex.types.layout import face_scale
 from facetex.texture.regions import can_segment
-from facetex.types.options import TextureOptions, WarpOptions, from_keywords
+from facetex.types.options import ALIGNMENTS, TextureOptions, WarpOptions, from_keywords
 from facetex.core.parallel import imap
 from facetex.core.progress import track
 from facetex.texture.magnitudes import SigmaSum, carried_magnitudes, face_box, face_mask, match_texture
@@ -61,11 +61,8 @@ def common_size(faces: Sequence[Face], resize: bool = False) -> tuple[int, int]:
         odd = next(f for f in faces if tuple(f.size) == s1)
         raise FacetexError(
             f"image is {s1[1]} x {s1[0]} but others are {s0[1]} x {s0[0]}; "
-            "an average needs one size (pass --resize to scale every face to the most common size)", odd.path)
+            "an average needs one size", odd.path, hint="resize")
     return max(sizes, key=lambda s: (sizes[s], s[0] * s[1]))
-
-
-ALIGNMENTS = ("procrustes", "two-point", "none")
 
 
 def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = False, texture: bool = False,
@@ -80,7 +77,7 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         The members; all with the same template layout and, unless
         ``resize``, the same image size. Points are ``(x, y)`` pixels.
     align : {"procrustes", "two-point", "none"}
-        How shapes are aligned before averaging (see :func:`facetex.align.mean_shape`);
+        How shapes are aligned before averaging (see :func:`facetex.geometry.alignment.mean_shape`);
         two-point aligns the layout's pupils.
     resize : bool
         Scale members of a different size to the most common size.
@@ -109,11 +106,23 @@ def average(faces: Sequence[Face], *, align: str = "procrustes", resize: bool = 
         prototypes' difference class by class (default True; needs a layout
         with a ``face`` mask, otherwise nothing is recorded).
 
+    warn : callable, optional
+        ``warn(line)``: where a skipped member is reported.
+
     Returns
     -------
     Face
         ``image``: float32 RGB ``(height, width, 3)`` in [0, 1]; ``template``:
         the mean shape with the first member's lines.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> faces = ft.read_faces([training_templates.path("demo/young.png"), training_templates.path("demo/old.png")])
+    >>> proto = ft.average(faces, texture=True)
+    >>> proto.size, proto.template.n_points, proto.regions is not None
+    ((600, 600), 189, True)
     """
     faces = list(faces)
     check_compatible(faces)

@@ -28,7 +28,7 @@ from facetex.geometry import alignment as align
 from facetex.core.errors import FacetexError
 from facetex.types.face import Face, check_compatible
 from facetex.types.layout import face_scale
-from facetex.types.options import TextureOptions, WarpOptions, check_amount, from_keywords
+from facetex.types.options import REGIONS, TextureOptions, WarpOptions, check_amount, from_keywords
 from facetex.texture.regions import can_segment
 from facetex.core.parallel import imap
 from facetex.texture.magnitudes import HALF_OCTAVE, RATIO_SMOOTH, Sigmas, add_target, blend_target, carried_magnitudes, face_box, face_mask, half_octave_size, match_texture, shift_target
@@ -44,7 +44,6 @@ SHAPE_LIMIT = 1.0
 #: the subject's and the new shape, grown by ``HEAD_GROW`` and feathered over
 #: ``HEAD_FEATHER`` inter-pupil distances; outside it the output is the
 #: subject's own image. ``"all"``: the whole image (the paper's form).
-REGIONS = ("head", "all")
 HEAD_GROW = 0.08
 HEAD_FEATHER = 0.17
 #: Pixels of context kept around the head mask's support, so the wavelet
@@ -54,10 +53,35 @@ HEAD_MARGIN = 48
 
 def transformed_shape(subject: np.ndarray, source: np.ndarray, destination: np.ndarray,
                       amount: float = 1.0) -> np.ndarray:
-    """The new shape of eq. 4, ``(n, 2)`` (x, y pixels in the subject's image).
+    """The new shape of eq. 4: the subject's points moved by ``amount`` times the prototypes' difference.
 
-    ``subject``, ``source``, ``destination`` are ``(n, 2)`` point sets, each in
-    its own image's pixels; the prototypes are similarity-fitted to the subject first.
+    The prototypes are similarity-fitted to the subject first, so only their difference in shape
+    moves it (not their position, size or rotation in their own images).
+
+    Parameters
+    ----------
+    subject, source, destination : ndarray, shape (n, 2)
+        Point sets, ``(x, y)`` pixels, each in its own image.
+    amount : float, optional
+        0 = the subject, 1 (default) = the full difference, -1 = the reverse.
+
+    Returns
+    -------
+    ndarray, shape (n, 2)
+        ``(x, y)`` pixels in the subject's image.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> subject = np.array([[0.0, 0.0], [10.0, 0.0], [5.0, 10.0]])
+    >>> source = subject * 3 + 100                             # the same shape, elsewhere and larger
+    >>> transformed_shape(subject, source, source * 2).tolist() == subject.tolist()  # no change of shape
+    True
+    >>> destination = source + [[0, 0], [0, 0], [0, 6]]        # the third point lower
+    >>> one = transformed_shape(subject, source, destination)
+    >>> two = transformed_shape(subject, source, destination, amount=2)
+    >>> bool(np.allclose(two - subject, 2 * (one - subject)))  # linear in the amount
+    True
     """
     p1 = align.fit_onto(source, subject)
     p2 = align.fit_onto(destination, subject)
@@ -132,8 +156,9 @@ def transform(subject: Face, source: Face | None = None, destination: Face | Non
     --------
     >>> import facetex as ft
     >>> young, old = ft.shipped_prototype("young_textured"), ft.shipped_prototype("old_textured")
-    >>> older = ft.transform(young, young, old, texture=0)  # the young prototype by the young -> old difference
-    >>> older.size == young.size, bool(abs(older.points - old.points).max() < 1e-6)
+    >>> older = ft.transform(young, young, old)  # the young prototype by the young -> old difference
+    >>> new_shape = ft.transformed_shape(young.points, young.points, old.points)  # eq. 4
+    >>> older.size == young.size, bool(abs(older.points - new_shape).max() < 1e-9)
     (True, True)
     """
     topt = from_keywords(TextureOptions, dict(texture_mode=texture_mode, texture_mask=texture_mask,

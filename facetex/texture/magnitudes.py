@@ -265,7 +265,7 @@ def face_mask(template: Template, shape: tuple[int, int], layout: Layout | None 
     Examples
     --------
     >>> import numpy as np
-    >>> from facetex.template import Template
+    >>> from facetex.types.template import Template
     >>> square = Template(np.array([[20, 20], [80, 20], [80, 80], [20, 80]], float))
     >>> outer, inner = face_mask(square, (100, 100), feather=5), face_mask(square, (100, 100), feather=5, inside=True)
     >>> round(float(outer[50, 20]), 1), float(inner[50, 20]) < 0.05, round(float(inner[50, 50]), 2)

@@ -35,7 +35,7 @@ Examples
 --------
 >>> import numpy as np
 >>> probs = np.zeros((4, 4, 4), np.float32); probs[..., 2] = 1
->>> Regions(probs, 0.25, (16, 16)).membership("backdrop").mean()
+>>> float(Regions(probs, 0.25, (16, 16)).membership("backdrop").mean())
 1.0
 """
 

@@ -51,6 +51,16 @@ class Face:
         colours there (:class:`facetex.texture.regions.RegionColours`), made by
         :func:`facetex.synthesis.prototype.average` and carried in its PNG. Any change
         of the image or template drops it.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from facetex.types.template import Template
+    >>> face = Face(Template(np.array([[10.0, 20.0], [30.0, 20.0]])), np.zeros((40, 50, 3), np.float32))
+    >>> face.size, face.name, face.points.shape
+    ((40, 50), 'face', (2, 2))
+
+    In a notebook, a face shows itself as a small preview with its points (:meth:`_repr_png_`).
     """
 
     template: Template
@@ -84,8 +94,7 @@ class Face:
         """The face's layout, or a :class:`FacetexError` saying that ``what`` needs one."""
         if self.layout is None:
             raise FacetexError(f"{what} needs the template's layout, and no layout with "
-                               f"{self.template.n_points} points is known (give one with --layout FILE.json)",
-                               self.path)
+                               f"{self.template.n_points} points is known", self.path, hint="layout")
         return self.layout
 
     def loaded(self) -> "Face":
@@ -117,6 +126,21 @@ class Face:
     @property
     def name(self) -> str:
         return self.path.stem if self.path is not None else "face"
+
+    def _repr_png_(self, longest: int = 256) -> bytes:
+        """A preview for Jupyter: the image at most ``longest`` pixels on its longer side, points as dots."""
+        import cv2
+
+        img = self.pixels()
+        h, w = img.shape[:2]
+        k = min(1.0, longest / max(h, w))
+        small = cv2.resize(img, (max(1, round(w * k)), max(1, round(h * k))), interpolation=cv2.INTER_AREA)
+        rgb = np.clip(small[:, :, :3] * 255 + 0.5, 0, 255).astype(np.uint8)
+        bgr = np.ascontiguousarray(rgb[:, :, ::-1])
+        for x, y in self.points * k:
+            if np.isfinite(x) and np.isfinite(y):
+                cv2.circle(bgr, (int(round(x)), int(round(y))), 1, (0, 220, 255), -1, cv2.LINE_AA)
+        return cv2.imencode(".png", bgr)[1].tobytes()
 
     @property
     def points(self) -> np.ndarray:

@@ -62,6 +62,12 @@ class Layout:
     parent : (str, tuple of int) or None
         For a subset layout: the parent layout's name and, for each of this
         layout's points, its index in the parent.
+
+    Examples
+    --------
+    >>> lay = load_layout("frl_189")
+    >>> lay.n_points, lay.pupils, sorted(lay.masks)[:3]
+    (189, (0, 1), ['brows', 'ears', 'eyes'])
     """
 
     name: str
@@ -215,7 +221,23 @@ def _read(p: Path) -> Layout:
 
 
 def load_layout(name_or_path: str | os.PathLike) -> Layout:
-    """A shipped layout by name (``"frl_189"``, ``"frl_179"``) or a layout JSON file."""
+    """A shipped layout by name or a layout JSON file.
+
+    Parameters
+    ----------
+    name_or_path : str, path or Layout
+        ``"frl_189"`` (the Face Research Lab's 189 points), ``"frl_179"`` (its classic 179), a layout
+        ``.json`` file (the format of ``training_templates/frl_189.json``), or a Layout (returned as is).
+
+    Returns
+    -------
+    Layout
+
+    Examples
+    --------
+    >>> load_layout("frl_179").n_points
+    179
+    """
     if isinstance(name_or_path, Layout):
         return name_or_path
     if str(name_or_path) in SHIPPED:

@@ -27,6 +27,14 @@ def _opt(default, help: str, choices=None, type_=None, metavar=None):
 
 #: The transform's texture targets (see :func:`facetex.synthesis.transform.transform_texture`).
 MODES = ("additive", "relative", "absolute")
+#: Where a transform applies (see :data:`facetex.synthesis.transform.HEAD_GROW`): the head or the whole image.
+REGIONS = ("head", "all")
+#: How an average aligns its members' shapes (see :func:`facetex.synthesis.prototype.average`).
+ALIGNMENTS = ("procrustes", "two-point", "none")
+#: Where a label goes (see :func:`facetex.figures.draw.label`).
+POSITIONS = ("top", "bottom", "top-left", "top-right", "bottom-left", "bottom-right")
+#: The parts of a face model (see :class:`facetex.stats.model.FaceModel`).
+PARTS = ("shape", "colour", "texture")
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,20 @@ import numpy as np
 
 @dataclass(frozen=True)
 class Line:
-    """One contour of a template: point indices in drawing order."""
+    """One contour of a template: point indices in drawing order.
+
+    Attributes
+    ----------
+    indices : tuple of int
+        0-based point indices, in drawing order.
+    closed : bool
+        Whether the contour returns to its first point.
+
+    Examples
+    --------
+    >>> Line((3, 4, 5), closed=True).indices
+    (3, 4, 5)
+    """
 
     indices: tuple[int, ...]
     closed: bool = False
@@ -52,6 +65,13 @@ class Template:
         A name per point, when known.
     source : TemSource, optional
         The ``.tem`` text it was read from (see :func:`format_tem`).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> tem = Template(np.array([[10.0, 20.0], [30.0, 20.0], [20.0, 35.0]]), (Line((0, 1, 2), closed=True),))
+    >>> tem.n_points, tem.with_points(tem.points + 1).points[0].tolist()
+    (3, [11.0, 21.0])
     """
 
     points: np.ndarray

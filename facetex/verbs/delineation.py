@@ -13,13 +13,15 @@ import io
 import time
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
-
-import numpy as np
+from typing import TYPE_CHECKING, Sequence
 
 from facetex.core.errors import FacetexError
-from facetex.types.face import Face
 from facetex.verbs.files import Result, faces as read_inputs
+
+if TYPE_CHECKING:
+    import numpy as np
+
+    from facetex.types.face import Face
 from facetex.verbs.registry import (Inputs, Param, Verb, choice, common, declare, number, numbers, optional, path,
                                     switch)
 
@@ -53,6 +55,8 @@ class Delineation:
 
     def worst(self, k: int = SHOW_WORST) -> np.ndarray:
         """The ``k`` least certain points, worst first."""
+        import numpy as np
+
         return np.argsort(-self.point_scores)[:k]
 
 
@@ -84,6 +88,10 @@ def delineate(image, *, model=None, pupils=None, faces: str = "largest") -> list
     """
     import asm
 
+    import numpy as np
+
+    from facetex.types.face import Face
+
     img = image.pixels() if hasattr(image, "pixels") else np.asarray(image, np.float32)
     m = model if isinstance(model, asm.ASMModel) else asm.load_model(model)
     start = None
@@ -101,9 +109,36 @@ def train_asm(faces: Sequence[Face], *, layout=None, appearance: str = "hog", mi
               workers: int | None = None, progress: bool = False):
     """An Active Shape Model learned from delineated ``faces``: a shape model and local appearance models.
 
-    ``layout``: the layout to train on (the faces' own by default; a subset of it, such as ``frl_179`` of
-    189-point faces, restricts them to its points). ``appearance``: gradient-histogram regressors (``hog``)
-    or classic profiles. ``mirror``: also learn from the mirror images. 80 faces take about 20 s.
+    80 faces take about 20 s.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        Delineated photographs (points ``(x, y)`` pixels).
+    layout : Layout or str, optional
+        The layout to train on: the faces' own by default; a subset of it (``frl_179`` of 189-point faces)
+        restricts them to its points.
+    appearance : {"hog", "profile"}, optional
+        Gradient-histogram regressors (default) or classic grey-level profiles.
+    mirror : bool, optional
+        Also learn from the faces' mirror images (default).
+    workers : int, optional
+        Threads (default: the run's setting).
+    progress : bool, optional
+        Show a progress bar.
+
+    Returns
+    -------
+    asm.ASMModel
+        Save it with ``model.save(path)`` (an ``.npz`` file, no pickle); :func:`delineate` takes it.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> model = ft.train_asm(ft.read_faces([training_templates.path("demo")]))
+    >>> model.layout.name
+    'frl_189'
     """
     import asm
 
@@ -116,8 +151,31 @@ def train_asm(faces: Sequence[Face], *, layout=None, appearance: str = "hog", mi
 
 
 def eval_asm(faces: Sequence[Face], *, model=None, progress: bool = False):
-    """A model's accuracy on delineated ``faces``: NME (mean point error over the inter-pupil distance) per
-    face, per region, and the failures (NME over 0.10). Returns an :class:`asm.evaluate.Report`."""
+    """A model's accuracy on delineated ``faces``: each is delineated afresh and compared with its template.
+
+    Parameters
+    ----------
+    faces : sequence of Face
+        Delineated photographs, not used to train the model.
+    model : asm.ASMModel or path, optional
+        Default: the shipped model.
+    progress : bool, optional
+        Show a progress bar.
+
+    Returns
+    -------
+    asm.evaluate.Report
+        NME (mean point error over the inter-pupil distance) per face and per region, and the failures
+        (NME over 0.10); ``report.lines()`` prints it.
+
+    Examples
+    --------
+    >>> import facetex as ft
+    >>> import training_templates
+    >>> report = ft.eval_asm(ft.read_faces([training_templates.path("demo/young.png")]))
+    >>> report.names, bool(report.mean < 0.05)
+    (['young'], True)
+    """
     import asm
     from asm.evaluate import evaluate
 

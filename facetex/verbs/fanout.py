@@ -12,15 +12,12 @@ from typing import Callable, Iterable, Sequence
 from facetex.core.context import current
 from facetex.core.errors import FacetexError
 from facetex.core.files import make_folder
-from facetex.core.parallel import imap
-from facetex.core.progress import track
-from facetex.io.faces import _key, _stderr
-from facetex.io.tem import tem_path_for
+from facetex.io.names import same_file_key, tem_path_for
 
 
 def protected_paths(inputs: Iterable[str | os.PathLike]) -> set[str]:
     """The resolved paths of the inputs and their templates: never overwritten."""
-    return {_key(q) for i in inputs for q in (Path(i), tem_path_for(i))}
+    return {same_file_key(q) for i in inputs for q in (Path(i), tem_path_for(i))}
 
 
 def output_pair(out: str | os.PathLike, inputs: Iterable[str | os.PathLike]) -> tuple[Path, Path]:
@@ -32,7 +29,7 @@ def output_pair(out: str | os.PathLike, inputs: Iterable[str | os.PathLike]) -> 
     tem = tem_path_for(img)
     protected = protected_paths(inputs)
     for o in (img, tem):
-        if _key(o) in protected:
+        if same_file_key(o) in protected:
             raise FacetexError("output would overwrite an input file", o)
     make_folder(img.parent if str(img.parent) else ".")
     return img, tem
@@ -53,7 +50,7 @@ def outputs_in_folder(names: Sequence[str], folder: str | os.PathLike, inputs: I
             raise FacetexError(f"two inputs would both be written to {p.name} ({seen[p.name]} and {name}); "
                                "give them different names", p)
         seen[p.name] = name
-        if _key(p) in protected or _key(tem_path_for(p)) in protected:
+        if same_file_key(p) in protected or same_file_key(tem_path_for(p)) in protected:
             raise FacetexError("output would overwrite an input file", p)
         out.append(p)
     return out
@@ -81,7 +78,10 @@ def run_each(fn: Callable, items: Sequence, *, names: Sequence[str] | None = Non
     naming the item; not for a batch of one, whose error is raised by
     :meth:`Report.raise_if_failed`) and listed in the returned :class:`Report`.
     """
-    warn = warn or _stderr
+    from facetex.core.parallel import imap
+    from facetex.core.progress import track
+
+    warn = warn or current().report
     names = list(names) if names is not None else [str(i) for i in items]
 
     def guarded(job):

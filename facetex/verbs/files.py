@@ -17,9 +17,11 @@ from pathlib import Path
 from typing import Callable, Sequence
 
 from facetex.core.errors import FacetexError
-from facetex.io.faces import IMAGE_SUFFIXES, read_face, read_faces
-from facetex.io.tem import tem_path_for
+from facetex.io.names import IMAGE_SUFFIXES, is_image_name, tem_path_for
 from facetex.verbs.fanout import output_pair, outputs_in_folder, run_each
+
+# The image and face readers are imported where they are used: declaring the verbs (for ``--help``)
+# must not load NumPy or OpenCV.
 
 
 @dataclass
@@ -27,10 +29,6 @@ class Result:
     """What a verb did: the files it wrote, in order (what it reports, it says through the context)."""
 
     outputs: list[Path] = field(default_factory=list)
-
-
-def is_image_name(output: Path | str | None) -> bool:
-    return output is not None and Path(output).suffix.lower() in IMAGE_SUFFIXES
 
 
 def each_outputs(inputs: Sequence[Path], output: Path, stems: Sequence[str] | None = None) -> list[Path]:
@@ -53,12 +51,16 @@ def image_outputs(outputs: Sequence[Path]) -> list[Path]:
 
 def faces(inputs: Sequence[Path], values: dict, ctx, *, many: bool = True):
     """The faces of ``inputs`` (templates read and checked), with the ``layout`` and ``skip_bad`` values."""
+    from facetex.io.faces import read_faces
+
     return read_faces(inputs, skip_bad=values.get("skip_bad", False), layout=values.get("layout"),
                       warn=ctx.report)
 
 
 def face(path, values: dict):
     """One face (a face-valued parameter, a single input), with the ``layout`` value."""
+    from facetex.io.faces import read_face
+
     return read_face(path, layout=values.get("layout"))
 
 

@@ -12,9 +12,8 @@ import time
 from pathlib import Path
 
 from facetex.core.errors import FacetexError
-from facetex.io.tem import tem_path_for
-from facetex.stats.model import (PARTS, FaceModel, model_build, model_direction, model_modes, model_project,
-                                 model_render, model_sample)
+from facetex.io.names import tem_path_for
+from facetex.types.options import PARTS
 from facetex.verbs.files import Result, faces
 from facetex.verbs.prototypes import load_face_model
 from facetex.verbs.registry import (Inputs, Param, Verb, common, declare, names, number, optional, path, switch,
@@ -24,8 +23,9 @@ MODEL = Param("model", path(), help="the face model (facetex model build)", role
               positional=True)
 
 
-def scores_table(model: FaceModel, rows: dict, extra: dict | None = None) -> str:
-    """A CSV of scores in SD: a row per face, a column per part's component (and any ``extra`` columns)."""
+def scores_table(model, rows: dict, extra: dict | None = None) -> str:
+    """A CSV of scores in SD (``model``: a :class:`~facetex.stats.model.FaceModel`): a row per face, a column
+    per part's component (and any ``extra`` columns)."""
     head = ["face"] + [f"{p}_PC{i + 1}" for p in model.parts for i in range(model.parts[p].n_components)] + \
         list(extra or {})
     out = [",".join(head)]
@@ -43,7 +43,7 @@ def _build_outputs(inputs, output, values):
 
 def _run_build(inputs, output, values, ctx) -> Result:
     from facetex.core.files import atomic_write_bytes, make_folder
-    from facetex.stats.model import read_covariates
+    from facetex.stats.model import model_build, read_covariates
 
     out = Path(output)
     if out.suffix != ".npz":
@@ -96,6 +96,8 @@ BUILD = declare(Verb(
 
 
 def _run_project(inputs, output, values, ctx) -> Result:
+    from facetex.stats.model import model_project
+
     from facetex.core.files import atomic_write_bytes, make_folder
 
     model = load_face_model(values["model"], ctx)
@@ -119,6 +121,8 @@ PROJECT = declare(Verb(
 
 
 def _run_direction(inputs, output, values, ctx) -> Result:
+    from facetex.stats.model import FaceModel, model_direction
+
     model = FaceModel.load(values["model"])
     covariate = values["covariate"]
     report = model_direction(model, covariate, repeats=values["repeats"], log=values["log"])
@@ -157,6 +161,8 @@ def _pcs(part):
 
 
 def _run_render(inputs, output, values, ctx) -> Result:
+    from facetex.stats.model import model_render
+
     from facetex.io.faces import write_face
     from facetex.verbs.fanout import output_pair
 
@@ -183,6 +189,8 @@ RENDER = declare(Verb(
 
 
 def _run_modes(inputs, output, values, ctx) -> Result:
+    from facetex.stats.model import model_modes
+
     from facetex.io.images import write_image
     from facetex.verbs.fanout import output_pair
 
@@ -211,6 +219,8 @@ def _sample_outputs(inputs, output, values):
 
 
 def _run_sample(inputs, output, values, ctx) -> Result:
+    from facetex.stats.model import model_sample
+
     from facetex.core.files import make_folder
     from facetex.io.faces import write_face
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-from facetex.geometry.fill import parse_fill
 from facetex.types.options import TextureOptions, WarpOptions, field_help, keywords
 from facetex.verbs.registry import Param, amount, choice, custom, whole
 
@@ -31,12 +30,20 @@ def warp() -> list[Param]:
     return [_option(WarpOptions, k) for k in keywords(WarpOptions)]
 
 
+def _fill(v):
+    from facetex.geometry.fill import parse_fill  # checks it; the verb parses it again where it draws
+
+    parse_fill(v)
+    return v
+
+
 def fill(default: str = "white") -> Param:
-    return Param("fill", custom("colour", lambda v: (parse_fill(v), v)[1], "COLOUR"), default,
+    return Param("fill", custom("colour", _fill, "COLOUR"), default,
                  f"for new pixels: white, black, grey, #rrggbb, rgb(r,g,b), transparent or patch (default {default})")
 
 
-def amounts(help_shape: str = "shape amount (default 1)", help_colour: str = "colour amount (default 1)") -> list[Param]:
+def amounts(help_shape: str = "shape amount (default 1)",
+            help_colour: str = "colour amount (default 1)") -> list[Param]:
     return [Param("shape", amount(), 1.0, help_shape, metavar="A"),
             Param("colour", amount(), 1.0, help_colour, flags=("--colour", "--color"), metavar="B",
                   aliases=("color",))]

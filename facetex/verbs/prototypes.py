@@ -8,13 +8,21 @@ import time
 from pathlib import Path
 
 from facetex.core.errors import FacetexError
-from facetex.io.tem import tem_path_for
-from facetex.synthesis.prototype import ALIGNMENTS, average
-from facetex.synthesis.transform import REGIONS, transform
+from facetex.io.names import tem_path_for
+from facetex.types.options import ALIGNMENTS, REGIONS
 from facetex.verbs import params
 from facetex.verbs.files import Result, each_outputs, face, faces, run_per_face
 from facetex.verbs.registry import (Inputs, Param, Verb, amount, choice, common, declare, optional, path, switch,
                                     text)
+
+
+def library(name: str):
+    """The library function ``"module:function"``, imported when a verb runs (declaring the verbs, for
+    ``--help``, imports no array library)."""
+    import importlib
+
+    module, _, attr = name.partition(":")
+    return getattr(importlib.import_module(module), attr)
 
 
 def library_values(fn, values: dict) -> dict:
@@ -31,6 +39,7 @@ def regions_param(help_: str) -> Param:
 
 def _run_average(inputs, output, values, ctx) -> Result:
     from facetex.io.faces import write_face
+    from facetex.synthesis.prototype import average
     from facetex.verbs.fanout import output_pair
 
     members = faces(inputs, values, ctx)
@@ -75,6 +84,8 @@ AVERAGE = declare(Verb(
 # --------------------------------------------------------------------------- transform
 
 def _run_transform(inputs, output, values, ctx) -> Result:
+    from facetex.synthesis.transform import transform
+
     if values["model"] is not None:
         if values["source"] is not None or values["destination"] is not None:
             raise FacetexError("give either --from and --to (two prototypes) or --model with --along, not both",

@@ -16,8 +16,12 @@ derived (``texture_mode`` -> ``--texture-mode``). Its converter accepts text
 so a value is checked the same way wherever it comes from.
 
     >>> p = Param("shape", amount(), 1.0, "shape amount")
-    >>> p.flag, p.convert("0.5"), p.convert(1)
+    >>> p.flag, p.value("0.5"), p.value(1)
     ('--shape', 0.5, 1.0)
+    >>> p.value("lots")
+    Traceback (most recent call last):
+    ...
+    facetex.core.errors.FacetexError: shape: must be a finite number between -100 and 100, got 'lots'
 """
 
 from __future__ import annotations

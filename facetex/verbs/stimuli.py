@@ -10,17 +10,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from facetex.core.errors import FacetexError
-from facetex.figures.draw import POSITIONS, draw, label, sheet
-from facetex.geometry.affine import align, crop, pad, resize, rotate
-from facetex.geometry.fill import parse_fill
-from facetex.geometry.masks import mask
-from facetex.io.tem import tem_path_for
-from facetex.synthesis.mirror import mirror, symmetrise
-from facetex.synthesis.morph import caricature, continuum, loop
-from facetex.synthesis.transform import REGIONS
+from facetex.io.names import tem_path_for
+from facetex.types.options import POSITIONS, REGIONS
 from facetex.verbs import params
 from facetex.verbs.files import Result, each_outputs, face, faces, run_per_face
-from facetex.verbs.prototypes import library_values, regions_param
+from facetex.verbs.prototypes import library, library_values, regions_param
 from facetex.verbs.registry import (Inputs, Param, Verb, amount, choice, common, custom, declare, names, number,
                                     numbers, optional, path, switch, text, whole)
 
@@ -29,15 +23,16 @@ OUT_HELP = "output folder (OUT/<stem>.png + .tem per face), or an image name for
 EACH = dict(output="image or folder", output_help=OUT_HELP)
 
 
-def _each(name: str, summary: str, fn, extra_params=(), examples=(), description="", aliases=(), inputs=FACES,
-          settings=("layout", "skip_bad", "workers", "max_pixels"), check=None) -> Verb:
-    """A per-face verb that is one library call ``fn(face, **values)``; ``check(output, values)``, if given,
-    refuses a bad request before any face is read."""
+def _each(name: str, summary: str, function: str, extra_params=(), examples=(), description="", aliases=(),
+          inputs=FACES, settings=("layout", "skip_bad", "workers", "max_pixels"), check=None) -> Verb:
+    """A per-face verb that is one library call ``fn(face, **values)`` (``function``: ``"module:name"``, imported
+    when the verb runs); ``check(output, values)``, if given, refuses a bad request before any face is read."""
     params_ = tuple(extra_params) + tuple(common(*settings))
 
     def run(inputs_, output, values, ctx):
         if check is not None:
             check(output, values)
+        fn = library(function)
         call = library_values(fn, values)
         return run_per_face(inputs_, output, values, ctx, lambda f: fn(f, **call), name)
 
@@ -46,11 +41,13 @@ def _each(name: str, summary: str, fn, extra_params=(), examples=(), description
                         description=description, aliases=tuple(aliases), **EACH))
 
 
-MIRROR = _each("mirror", "mirror faces left-right, relabelling the points by the layout's pairs", mirror,
+MIRROR = _each("mirror", "mirror faces left-right, relabelling the points by the layout's pairs",
+               "facetex.synthesis.mirror:mirror",
                examples=("facetex mirror faces/ -o mirrored/",))
 
 SYMMETRISE = _each(
-    "symmetrise", "make faces symmetric in shape and/or colour (1 = symmetric, -1 = anti-symmetric)", symmetrise,
+    "symmetrise", "make faces symmetric in shape and/or colour (1 = symmetric, -1 = anti-symmetric)",
+    "facetex.synthesis.mirror:symmetrise",
     (*params.amounts(), Param("texture", switch(), False, "restore the fine texture that averaging with the mirror "
                               "image blurs", role="switch"),
      *params.texture("texture_mask", "texture_channels", "texture_passes"), *params.warp(),
@@ -65,6 +62,8 @@ SYMMETRISE = _each(
 
 
 def _run_caricature(inputs, output, values, ctx):
+    from facetex.synthesis.morph import caricature
+
     norm = face(values["norm"], values).loaded()  # decoded once for every face
     call = library_values(caricature, values)
     call.pop("norm", None)
@@ -106,7 +105,7 @@ def _check_mask(output, values) -> None:
 
 
 MASK = _each(
-    "mask", "keep named regions of the face (face, neck, ears...) and fill the rest", mask,
+    "mask", "keep named regions of the face (face, neck, ears...) and fill the rest", "facetex.geometry.masks:mask",
     (Param("regions", names(), ("face", "neck", "ears"), "the layout's masks, comma-separated (default "
            "face,neck,ears; frl layouts also have head, eyes, brows, lips, teeth); empty with --outline",
            metavar="NAMES"),
@@ -134,6 +133,7 @@ def _pairs(v):
 
 
 def _run_align(inputs, output, values, ctx):
+    from facetex.geometry.affine import align
     from facetex.io.faces import write_face
     from facetex.verbs.fanout import outputs_in_folder, run_each
 
@@ -187,12 +187,12 @@ ALIGN = declare(Verb(
               "facetex align faces/ -o aligned/ --procrustes"),
     together=lambda values: values["to"] is None and values["reference"] is None, **EACH))
 
-CROP = _each("crop", "cut a window out of faces (template follows)", crop,
+CROP = _each("crop", "cut a window out of faces (template follows)", "facetex.geometry.affine:crop",
              (Param("box", numbers(4, integer=True), help="top-left pixel and size of the window",
                     metavar="X,Y,W,H"), params.fill()),
              examples=("facetex crop faces/ -o cropped/ --box 200,150,950,1100",))
 
-PAD = _each("pad", "add (or, negative, remove) pixels on each side", pad,
+PAD = _each("pad", "add (or, negative, remove) pixels on each side", "facetex.geometry.affine:pad",
             (*(Param(side, optional(whole()), None, f"pixels added on the {side} (default --all)", metavar="PX")
                for side in ("top", "right", "bottom", "left")),
              Param("all", optional(whole()), None, "every side not given on its own", metavar="PX"), params.fill()),
@@ -204,7 +204,7 @@ def _scale(v):
     return vals[0] if len(vals) == 1 else tuple(vals)
 
 
-RESIZE = _each("resize", "scale faces (template follows)", resize,
+RESIZE = _each("resize", "scale faces (template follows)", "facetex.geometry.affine:resize",
                (Param("scale", custom("scale", _scale, "S[,SY]"), None, "one factor, or separate x and y factors"),
                 Param("width", optional(whole(1, 30000)), None, "width (height keeps the aspect unless given)",
                       metavar="PX"),
@@ -218,7 +218,8 @@ def _about(v):
     return tuple(numbers(2)(v, "about"))
 
 
-ROTATE = _each("rotate", "rotate faces (template follows); positive = counter-clockwise", rotate,
+ROTATE = _each("rotate", "rotate faces (template follows); positive = counter-clockwise",
+               "facetex.geometry.affine:rotate",
                (Param("degrees", number(), help="counter-clockwise, as seen on screen", metavar="D"),
                 Param("about", custom("centre", _about, "image|face|X,Y"), "image", "centre of rotation "
                       "(default image)"),
@@ -226,7 +227,7 @@ ROTATE = _each("rotate", "rotate faces (template follows); positive = counter-cl
                 params.fill()),
                examples=("facetex rotate faces/ -o turned/ --degrees 10 --about face",))
 
-DRAW = _each("draw", "draw the template (lines, points, numbers) over faces", draw,
+DRAW = _each("draw", "draw the template (lines, points, numbers) over faces", "facetex.figures.draw:draw",
              (Param("lines", switch(), True, "no template lines", role="switch", inverted="--no-lines"),
               Param("points", switch(), True, "no points", role="switch", inverted="--no-points"),
               Param("indices", switch(), False, "write each point's number", role="switch")),
@@ -245,6 +246,8 @@ def _position(v):
 
 
 def _colour(v):
+    from facetex.geometry.fill import parse_fill
+
     c = parse_fill(v)
     if isinstance(c, str):
         raise FacetexError(f"{v!r} is not a colour")
@@ -252,6 +255,7 @@ def _colour(v):
 
 
 def _run_label(inputs, output, values, ctx):
+    from facetex.figures.draw import label
     from facetex.io.faces import read_face, write_face
     from facetex.io.images import read_image, write_image
     from facetex.verbs.fanout import output_pair, outputs_in_folder, run_each
@@ -301,6 +305,7 @@ LABEL = declare(Verb(
 
 def _run_sheet(inputs, output, values, ctx):
     from facetex.core.parallel import imap
+    from facetex.figures.draw import sheet
     from facetex.io.images import read_image, write_image
     from facetex.verbs.fanout import output_pair
 
@@ -377,6 +382,8 @@ def _morph_params() -> tuple:
 
 
 def _run_continuum(inputs, output, values, ctx):
+    from facetex.synthesis.morph import continuum
+
     if len(inputs) != 2:
         raise FacetexError(f"a continuum takes exactly two faces, got {len(inputs)}")
     a, b = face(inputs[0], values), face(inputs[1], values)
@@ -400,6 +407,8 @@ CONTINUUM = declare(Verb(
 
 
 def _run_loop(inputs, output, values, ctx):
+    from facetex.synthesis.morph import loop
+
     items = faces(inputs, dict(values, skip_bad=False), ctx)
     frames = loop(items, **library_values(loop, values))
     return _write_frames(frames, loop_stems(len(items), values["steps"]), [f.path for f in items], output, values,

@@ -18,6 +18,8 @@ from pathlib import Path
 #: parameter: ``FacetexError.hint``).
 HINTS = {
     "skip_bad": "pass --skip-bad to go on without it",
+    "layout": "give one with --layout FILE.json",
+    "resize": "pass --resize to scale every face to the most common size",
     "overwrite": "pass --overwrite to replace it",
     "max_pixels": "raise it with --max-pixels or FACETEX_MAX_PIXELS",
     "pupils": "give the pupils with --pupils X1,Y1,X2,Y2 to start there",
