@@ -25,7 +25,6 @@ Points are ``(x, y)`` pixels, origin top-left.
 
 from __future__ import annotations
 
-import time
 from typing import Sequence
 
 import numpy as np
@@ -71,7 +70,6 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
         name the pupils; without mirror pairs there is no mirror augmentation.
     settings : Settings, optional
     """
-    t0 = time.perf_counter()
     faces = list(faces)
     if len(faces) < 3:
         raise FacetexError(f"training needs at least 3 delineated faces, got {len(faces)}")
@@ -158,9 +156,9 @@ def train(faces: Sequence[Face], layout: Layout | None = None, settings: Setting
             return part
 
         model.quality = calibrate(faces, fold_model, workers, progress, settings.quality_folds)
+    # what the model was trained on (no timing: the same faces give the same file)
     model.training = {"faces": len(faces), "mirrored": mirror, "detected": sum(d is not None for _, d, _ in per_face),
-                      "modes": shape.n_modes, "seconds": round(time.perf_counter() - t0, 2),
-                      "names": [f.name for f in faces]}
+                      "modes": shape.n_modes, "names": [f.name for f in faces]}
     return model
 
 

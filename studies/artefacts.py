@@ -1,6 +1,6 @@
 """Artefacts at the head's edge: what a researcher sees at full size before publishing stimuli unmasked.
 
-    python -m studies.artefacts [--subjects N] [--no-regions] [--crops DIR]
+    python -m studies.artefacts [--subjects N] [--no-regions] [--crops DIR] [--docs]
 
 Transforms every London member of the young (<= 22 y) and older (>= 35 y)
 groups by the other group's textured prototype (shape = colour = texture = 1,
@@ -50,7 +50,7 @@ from facetex.types.layout import face_scale
 from facetex.geometry.masks import distance_to_zero
 from facetex.synthesis.transform import transform
 
-from .common import DATA, table, textured_prototypes
+from .common import DATA, Report, textured_prototypes
 
 #: Grey levels (of 255) within which a pixel has the backdrop's colour, and the edge limit (per pixel).
 BACKDROP_TOLERANCE = 8
@@ -204,8 +204,12 @@ def run(pairs, subjects, regions: bool = True) -> list[dict]:
     return rows
 
 
-def summary(rows: list[dict], title: str) -> None:
-    print(title)
+#: The page's introduction: what is measured (the module notes, without the usage line).
+ABOUT = __doc__.split("\n\n", 2)[2].split("``--crops DIR``")[0]
+
+
+def summary(rows: list[dict], title: str, report) -> None:
+    report.text(title)
     out = []
     for direction in dict.fromkeys(r["direction"] for r in rows):
         rs = [r for r in rows if r["direction"] == direction]
@@ -215,8 +219,8 @@ def summary(rows: list[dict], title: str) -> None:
                     f"{max(pick('beyond')):.2f}", f"{statistics.median(pick('edges')):.2f}",
                     f"{max(pick('edges')):.2f}", f"{100 * statistics.mean(pick('edge_share')):.1f} %",
                     f"{statistics.median(pick('streaks')):.2f}", f"{max(pick('streaks')):.2f}"))
-    table(out, ("transform", "faces", "backdrop mean", "worst face", "> 8 levels", "beyond 0.3 IPD (worst)",
-                "edges (median)", "edges (worst)", "edge pixels over", "streaks (median)", "streaks (worst)"))
+    report.table(out, ("transform", "faces", "backdrop mean", "worst face", "> 8 levels", "beyond 0.3 IPD (worst)",
+                       "edges (median)", "edges (worst)", "edge pixels over", "streaks (median)", "streaks (worst)"))
 
 
 def main() -> None:
@@ -224,7 +228,9 @@ def main() -> None:
     ap.add_argument("--subjects", type=int, default=0, help="only the first N of each group (default all)")
     ap.add_argument("--no-regions", action="store_true", help="also measure the transform without regions")
     ap.add_argument("--crops", type=Path, help="write before/after crops of the bald and long-haired faces here")
+    ap.add_argument("--docs", action="store_true", help="also write the docs' validation page")
     args = ap.parse_args()
+    report = Report("artefacts", "Artefacts at the head's edge", ABOUT)
     young, old, young_ids, old_ids = textured_prototypes()
     if args.subjects:
         young_ids, old_ids = young_ids[:args.subjects], old_ids[:args.subjects]
@@ -233,9 +239,11 @@ def main() -> None:
              ("bald / long hair, rejuvenation", old, young, [BALD, LONG_HAIR])]
     settings = [("regions (default)", True)] + [("no regions", False)] * args.no_regions
     for title, regions in settings:
-        summary(run(pairs, None, regions), f"\n{title}:")
+        summary(run(pairs, None, regions), f"\n{title}:", report)
     if args.crops:
         write_crops(args.crops, young, old)
+    if args.docs:
+        report.write()
 
 
 def write_crops(folder: Path, young: Face, old: Face) -> None:

@@ -48,3 +48,76 @@ def table(rows: list[tuple], header: tuple) -> None:
     print(line.format(*("-" * w for w in widths)))
     for r in rows:
         print(line.format(*r))
+
+
+DOCS = ROOT / "docs" / "validation"
+
+
+class Report:
+    """What a study prints, also written as its validation page of the docs site (``--docs``).
+
+    The page says where its numbers come from: the facetex version and commit, the data, the machine,
+    the date and the command; the tables are the ones printed, never typed by hand.
+    """
+
+    def __init__(self, name: str, title: str, about: str):
+        self.name, self.title, self.about = name, title, about
+        self.parts: list[str] = []
+
+    def text(self, line: str = "") -> None:
+        print(line)
+        self.parts.append(line)
+
+    def table(self, rows: list[tuple], header: tuple) -> None:
+        table(rows, header)
+        print()
+        md = ["| " + " | ".join(str(h) for h in header) + " |", "|" + "---|" * len(header)]
+        md += ["| " + " | ".join(str(x) for x in r) + " |" for r in rows]
+        self.parts.append("\n".join(md))
+
+    def write(self, folder: Path = DOCS) -> Path:
+        folder.mkdir(parents=True, exist_ok=True)
+        out = folder / f"{self.name}.md"
+        body = [f"# {self.title}", "", self.about.strip(), "", _provenance(self.name), ""]
+        body += [p + "\n" for p in self.parts]
+        out.write_text("\n".join(body).rstrip() + "\n")
+        print(f"wrote {out}")
+        return out
+
+
+def _provenance(name: str) -> str:
+    import datetime
+    import hashlib
+    import platform
+    import subprocess
+    import sys
+
+    import facetex
+
+    def git(*args):
+        try:
+            return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True, check=True).stdout.strip()
+        except (OSError, subprocess.CalledProcessError):
+            return ""
+
+    commit = git("rev-parse", "--short", "HEAD") or "unknown"
+    if git("status", "--porcelain", "--untracked-files=no", "--", "facetex", "asm", "studies"):
+        commit += " with uncommitted changes"
+    info = DATA / "london_info.csv"
+    digest = hashlib.sha256(info.read_bytes()).hexdigest()[:12] if info.exists() else "missing"
+    n_faces = len(list(DATA.glob("*.tem")))
+    mem = ""
+    try:
+        kb = int(next(line for line in open("/proc/meminfo") if line.startswith("MemTotal")).split()[1])
+        mem = f", {kb / 2 ** 20:.0f} GB"
+    except (OSError, StopIteration, ValueError):
+        pass
+    args = " ".join(sys.argv[1:])
+    return "\n".join([
+        "| made by | |", "|---|---|",
+        f"| command | `python -m studies.{name}{' ' + args if args else ''}` |",
+        f"| facetex | {facetex.__version__}, commit {commit} |",
+        f"| data | `{DATA.name}`: {n_faces} delineated faces, london_info.csv sha256 {digest}... |",
+        f"| machine | {platform.platform()}, {os.cpu_count()} CPUs{mem}, Python {platform.python_version()} |",
+        f"| date | {datetime.datetime.now(datetime.timezone.utc).strftime('%Y-%m-%d %H:%M UTC')} |",
+    ])

@@ -1,6 +1,6 @@
 """Cross-validated age prediction from the statistical face model's parts (the issue's protocol).
 
-    python -m studies.model_age [--repeats 20]
+    python -m studies.model_age [--repeats 20] [--docs]
 
 Features of the 100 aged London faces (:mod:`facetex.model`: shape, Lab
 colour, log smoothed-magnitude texture in the mean-shape frame); inside each
@@ -27,7 +27,7 @@ import argparse
 import numpy as np
 
 
-from .common import DATA, ages, table
+from .common import DATA, Report, ages
 from .instruments import ModelAgeProxy
 
 from facetex.io.faces import read_face
@@ -67,7 +67,9 @@ def cv(feats: list[dict], y: np.ndarray, parts, repeats: int, classify: bool = F
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__)
     ap.add_argument("--repeats", type=int, default=20)
+    ap.add_argument("--docs", action="store_true", help="also write the docs' validation page")
     args = ap.parse_args()
+    report = Report("model_age", "Age and sex from the face model", __doc__.split("\n\n", 2)[2])
     a = ages()
     ids = sorted(a)
     faces = [read_face(DATA / f"{i}_03.jpg") for i in ids]
@@ -80,14 +82,16 @@ def main() -> None:
         r, mae = cv(feats, y, parts, args.repeats, log=True)
         r_lin, mae_lin = cv(feats, y, parts, args.repeats)
         rows.append((" + ".join(parts), f"{r:.3f}", f"{mae:.2f}", f"{r_lin:.3f}", f"{mae_lin:.2f}"))
-    table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r (log age)", "MAE y",
-                 "r (age)", "MAE y"))
+    report.table(rows, (f"age, {len(y)} London faces, 5-fold CV x {args.repeats}", "r (log age)", "MAE y",
+                        "r (age)", "MAE y"))
     import csv
 
     with open(DATA / "london_info.csv") as fh:
         sex = {r["face_id"]: r["face_gender"] for r in csv.DictReader(fh)}
     s = np.array([sex[i] == "male" for i in ids], float)
-    print(f"sex AUC (all three parts): {cv(feats, s, PARTS, max(2, args.repeats // 4), classify=True):.3f}")
+    report.text(f"Sex AUC (all three parts): {cv(feats, s, PARTS, max(2, args.repeats // 4), classify=True):.3f}")
+    if args.docs:
+        report.write()
 
 
 if __name__ == "__main__":

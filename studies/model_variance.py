@@ -1,6 +1,6 @@
 """How much of each part's variation the statistical face model captures, on faces it has not seen.
 
-    python -m studies.model_variance
+    python -m studies.model_variance [--docs]
 
 All 102 London faces. Prints, per part (shape, colour, texture): the
 components needed for 90 / 95 / 98 % of the variance and the first three
@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 
-from .common import DATA, table
+from .common import DATA, Report
 
 from facetex.io.faces import read_face
 from facetex.stats.model import PARTS, ModelFrame
@@ -44,6 +44,10 @@ def held_out_error(X: np.ndarray, modes, folds: int = 5, seed: int = 0) -> list[
 
 
 def main() -> None:
+    import sys
+
+    report = Report("model_variance", "How much of each part's variation the face model captures",
+                    __doc__.split("\n\n", 2)[2])
     faces = [read_face(p) for p in sorted(DATA.glob("*_03.jpg"))]
     frame = ModelFrame.from_faces(faces)
     frame.features(faces[0])
@@ -55,10 +59,12 @@ def main() -> None:
         cum = np.cumsum(ratio)
         need = [int(np.searchsorted(cum, t) + 1) for t in (0.90, 0.95, 0.98)]
         rows.append((p, F[p].shape[1], *need, " / ".join(f"{100 * r:.1f}" for r in ratio[:3])))
-    table(rows, (f"{len(faces)} London faces", "features", "modes 90 %", "95 %", "98 %", "PC1 / PC2 / PC3 %"))
-    print()
+    report.table(rows, (f"{len(faces)} London faces", "features", "modes 90 %", "95 %", "98 %",
+                        "PC1 / PC2 / PC3 %"))
     rows = [(p, *(f"{e:.3f}" for e in held_out_error(F[p], MODES))) for p in PARTS]
-    table(rows, ("held-out residual (5-fold)", *(f"k={k}" for k in MODES)))
+    report.table(rows, ("held-out residual (5-fold)", *(f"k={k}" for k in MODES)))
+    if "--docs" in sys.argv[1:]:
+        report.write()
 
 
 if __name__ == "__main__":

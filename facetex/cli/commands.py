@@ -53,6 +53,8 @@ def add_verb(sub, verb, name: str) -> argparse.ArgumentParser:
     p = sub.add_parser(name, aliases=list(verb.aliases), help=verb.summary, description=verb.summary,
                        epilog=_epilog(verb.examples, verb.description),
                        formatter_class=argparse.RawDescriptionHelpFormatter)
+    from facetex.verbs.registry import REQUIRED
+
     _add_common(p)
     for prm in verb.params:
         if prm.positional:
@@ -68,7 +70,8 @@ def add_verb(sub, verb, name: str) -> argparse.ArgumentParser:
     if verb.output:
         metavar = {"image": "OUT.png", "folder": "DIR", "image or folder": "OUT"}.get(verb.output,
                                                                                     f"OUT{verb.output}")
-        p.add_argument("-o", "--output", required=True, metavar=metavar, help=verb.output_help or "where to write")
+        p.add_argument("-o", "--output", required=not verb.output_optional, metavar=metavar,
+                       help=verb.output_help or "where to write")
     for prm in verb.params:
         if not prm.cli or prm.positional:
             continue
@@ -79,6 +82,8 @@ def add_verb(sub, verb, name: str) -> argparse.ArgumentParser:
             continue
         if prm.repeat:
             kw["action"] = "append"
+        if prm.default is REQUIRED:  # shown as required; argparse's error is the usual one-line usage error
+            kw["required"] = True
         if prm.convert.choices:
             kw["choices"] = list(prm.convert.choices)
         else:

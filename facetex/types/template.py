@@ -70,7 +70,7 @@ class Template:
     --------
     >>> import numpy as np
     >>> tem = Template(np.array([[10.0, 20.0], [30.0, 20.0], [20.0, 35.0]]), (Line((0, 1, 2), closed=True),))
-    >>> tem.n_points, tem.with_points(tem.points + 1).points[0].tolist()
+    >>> tem.n_points, tem.with_points(tem.points + 1).points.tolist()[0]
     (3, [11.0, 21.0])
     """
 

@@ -127,18 +127,21 @@ def _run_direction(inputs, output, values, ctx) -> Result:
     covariate = values["covariate"]
     report = model_direction(model, covariate, repeats=values["repeats"], log=values["log"])
     missing = f", {report['missing']} without (left out)" if report["missing"] else ""
-    print(f"{covariate}: {report['n']} faces with a value{missing}")
+    ctx.show(f"{covariate}: {report['n']} faces with a value{missing}")
     if values["log"]:
-        print(f"  (cross-validated prediction of log {covariate}, reported in {covariate}'s units)")
+        ctx.show(f"  (cross-validated prediction of log {covariate}, reported in {covariate}'s units)")
     for combo, res in report["parts"].items():
         fig = f"AUC {res['auc']:.3f}" if "auc" in res else \
             f"r {res['r']:.2f}, MAE {res['mae']:.2f} (predicting the mean: {res['mae_mean']:.2f})"
-        print(f"  {combo:26s} {fig}")
-    print(f"  the predictor sees {report['sees']:.2f} of the average difference per unit {covariate} ('--along' "
+        ctx.show(f"  {combo:26s} {fig}")
+    ctx.show(f"  the predictor sees {report['sees']:.2f} of the average difference per unit {covariate} ('--along' "
           "scales to what it sees)")
-    model.save(values["model"])
-    ctx.say(f"stored the {covariate} direction of every part in {values['model']}")
-    return Result([Path(values["model"])])
+    target = Path(output) if output else Path(values["model"])
+    if target.suffix != ".npz":
+        raise FacetexError("the model file's name must end in .npz", target)
+    model.save(target)
+    ctx.say(f"stored the {covariate} direction of every part in {target}")
+    return Result([target])
 
 
 DIRECTION = declare(Verb(
@@ -149,8 +152,11 @@ DIRECTION = declare(Verb(
      Param("log", switch(), False, "report the prediction of log(covariate) (positive, skewed covariates such as "
            "age; the stored predictor that scales --along steps stays linear in the covariate's units)",
            role="switch"), *common("max_pixels")),
-    _run_direction, lambda inputs, output, values: [Path(values["model"])], output="",
-    examples=("facetex model direction london.npz --covariate face_age",),
+    _run_direction, lambda inputs, output, values: [Path(output) if output else Path(values["model"])],
+    output=".npz", output_optional=True,
+    output_help="write the model with the new direction here (default: update MODEL.npz itself)",
+    examples=("facetex model direction london.npz --covariate face_age",
+              "facetex model direction london.npz --covariate face_age -o london_age.npz"),
     description="cross-validated prediction of a covariate (r, MAE; AUC for two levels) per part and combined, and "
                 "the co-variation direction (Blanz & Vetter) stored in the model"))
 

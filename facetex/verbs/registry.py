@@ -321,6 +321,9 @@ class Verb:
         What ``-o`` is: ``"image"`` (OUT.png, and its .tem), ``"folder"``, ``"image or folder"``
         (a folder, or an image name for a single input), or a file suffix (``".npz"``, ``".csv"``),
         or ``""`` (it writes nothing: a report).
+    output_optional : bool
+        The command line may leave ``-o`` out (``model direction`` then updates its model file); a job
+        always gives one, so a step never changes another step's file.
     examples : tuple of str
     description : str
     aliases : tuple of str
@@ -342,6 +345,7 @@ class Verb:
     aliases: tuple[str, ...] = ()
     output_help: str = ""
     together: Callable | None = None
+    output_optional: bool = False
 
     def __post_init__(self):
         if self.fanout not in FANOUTS:
