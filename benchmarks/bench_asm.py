@@ -11,7 +11,6 @@ above 0.10; delineating one 1350 x 1350 face, detection included, <= 300 ms
 from __future__ import annotations
 
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,13 +18,12 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import DATA, table  # noqa: E402
+from common import DATA, table
 
-import asm  # noqa: E402
-from asm.evaluate import FAILURE_NME, evaluate, nme  # noqa: E402
-from facetex.io.faces import read_face  # noqa: E402
+import asm
+from asm.evaluate import FAILURE_NME, evaluate, nme
+from facetex.io.faces import read_face
 
 
 def main() -> None:

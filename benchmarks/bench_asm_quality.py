@@ -19,15 +19,12 @@ of 4.
 
 from __future__ import annotations
 
-import sys
 import time
-from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import DATA, table  # noqa: E402
+from common import DATA, table
 
 
 def cases(faces, every_hard: bool):

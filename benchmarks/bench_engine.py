@@ -8,11 +8,9 @@ and no larger for 102 faces; one transform <= 0.3 s.
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from common import all_faces, facetex, measure, runs_argument, table, time_transform, young_and_old
 

@@ -12,13 +12,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, facetex, measure, table, young_and_old  # noqa: E402
+from common import all_faces, facetex, measure, table, young_and_old
 
 
 def main() -> None:

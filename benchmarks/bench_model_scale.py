@@ -22,9 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, facetex, table  # noqa: E402
+from common import all_faces, facetex, table
 
 
 def make_faces(folder: Path, n: int) -> None:

@@ -10,16 +10,14 @@ command, peak memory <= 800 MB and flat in N; a textured transform <= 0.5 s.
 from __future__ import annotations
 
 import statistics
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, facetex, measure, runs_argument, table, time_transform, young_and_old  # noqa: E402
+from common import all_faces, facetex, measure, runs_argument, table, time_transform, young_and_old
 
 
 def pyramid_ms(runs: int = 7) -> tuple[float, float]:

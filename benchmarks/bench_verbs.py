@@ -9,13 +9,11 @@ researcher would run them.
 
 from __future__ import annotations
 
-import sys
 import tempfile
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from common import all_faces, facetex, measure, runs_argument, table  # noqa: E402
+from common import all_faces, facetex, measure, runs_argument, table
 
 N = 100
 

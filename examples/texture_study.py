@@ -17,18 +17,16 @@ from __future__ import annotations
 
 import argparse
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from facetex.io.faces import read_face  # noqa: E402
-from facetex.figures.draw import bar_chart  # noqa: E402
-from facetex.io.images import write_image  # noqa: E402
-from facetex.stats.model import build, read_covariates  # noqa: E402
+from facetex.io.faces import read_face
+from facetex.figures.draw import bar_chart
+from facetex.io.images import write_image
+from facetex.stats.model import build, read_covariates
 
 
 def main() -> None:

@@ -79,7 +79,7 @@ def test_import_facetex_loads_no_image_or_array_library():
 
 def test_the_command_lines_help_needs_no_array_library():
     # `facetex --help` builds the parser from every verb's declaration: declaring a verb imports nothing
-    # heavy, so the help starts at once (benchmarks/startup.py times it).
+    # heavy, so the help starts at once (benchmarks/bench_startup.py times it).
     loaded = _imported("from facetex.cli.commands import build_parser; build_parser().format_help()")
     assert not {"cv2", "numpy", "scipy", "skimage", "sklearn", "tqdm"} & loaded
 

@@ -19,10 +19,9 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from facetex.geometry.alignment import fit_onto, procrustes  # noqa: E402
-from facetex.io.tem import read_tem  # noqa: E402
+from facetex.geometry.alignment import fit_onto, procrustes
+from facetex.io.tem import read_tem
 
 OUT = ROOT / "training_templates"
 

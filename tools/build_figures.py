@@ -1,6 +1,6 @@
 """Rebuild the README's figures from material that ships with facetex (no shared data needed).
 
-    python tools/build_figures.py        # docs/verbs.png
+    python tools/build_figures.py        # docs/verbs.png, docs/edges.png
 
 The subject is scikit-image's ``data.astronaut()`` (Eileen Collins, NASA,
 public domain), delineated by the shipped model; the norm and the continuum's
@@ -9,22 +9,20 @@ second face are the shipped young prototype (see training_templates/NOTICE).
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
-sys.path.insert(0, str(ROOT))
 
-from facetex.cli.demo import demo_subject  # noqa: E402
-from facetex.io.faces import shipped_prototype  # noqa: E402
-from facetex.figures.draw import contact_sheet, draw_template, label_image  # noqa: E402
-from facetex.geometry.affine import align, crop, rotate  # noqa: E402
-from facetex.io.images import write_image  # noqa: E402
-from facetex.geometry.masks import mask  # noqa: E402
-from facetex.synthesis.mirror import mirror, symmetrise  # noqa: E402
-from facetex.synthesis.morph import caricature, continuum  # noqa: E402
+from facetex.cli.demo import demo_subject
+from facetex.io.faces import shipped_prototype
+from facetex.figures.draw import contact_sheet, draw_template, label_image
+from facetex.geometry.affine import align, crop, rotate
+from facetex.io.images import write_image
+from facetex.geometry.masks import mask
+from facetex.synthesis.mirror import mirror, symmetrise
+from facetex.synthesis.morph import caricature, continuum
 
 
 def build_verbs() -> Path:
@@ -60,5 +58,36 @@ def build_verbs() -> Path:
     return out
 
 
+def build_edges() -> Path:
+    """The head's edge at full size: the photograph, made older by the prototypes' plain difference
+    (``--no-regions``, as facetex 0.1 did) and by skin's and hair's own differences (the default)."""
+    import numpy as np
+
+    from facetex.synthesis.transform import transform
+    from facetex.types.layout import face_scale
+
+    face = demo_subject()
+    young, old = shipped_prototype("young_textured"), shipped_prototype("old_textured")
+    outs = [("photograph", face.image), ("older, --no-regions", transform(face, young, old, regions=False).image),
+            ("older (default)", transform(face, young, old).image)]
+    unit = face_scale(face.points, face.layout)
+    lay = face.layout
+    top = face.points[list(lay.masks["head"][0])]
+    top = top[np.argmin(top[:, 1])]
+    ear = face.points[list(lay.masks["ears"][0])].mean(axis=0)
+    neck = face.points[list(lay.masks["neck"][0])].mean(axis=0)
+    tiles, names = [], []
+    for part, c in (("hair edge", top), ("ear", ear), ("neck", neck)):
+        half = int(0.55 * unit)
+        x0, y0 = np.clip(np.rint(c).astype(int) - half, 0, None)
+        for label, img in outs:
+            tiles.append(np.clip(img[y0:y0 + 2 * half, x0:x0 + 2 * half], 0, 1))
+            names.append(f"{part}: {label}")
+    out = ROOT / "docs" / "edges.png"
+    write_image(out, contact_sheet(tiles, names, columns=3, tile_height=300))
+    return out
+
+
 if __name__ == "__main__":
     print(f"wrote {build_verbs()}")
+    print(f"wrote {build_edges()}")

@@ -15,12 +15,14 @@ MODULES = ("facetex.verbs.prototypes", "facetex.verbs.delineation", "facetex.ver
 
 
 def verbs() -> dict:
-    """Every verb, by name (``"average"``, ``"model build"``...)."""
+    """Every verb, by name (``"average"``, ``"model build"``...), in the order of :data:`MODULES` and of
+    their declarations there, whichever module was imported first."""
     from facetex.verbs.registry import REGISTRY
 
     for m in MODULES:
         importlib.import_module(m)
-    return REGISTRY
+    order = {m: k for k, m in enumerate(MODULES)}
+    return dict(sorted(REGISTRY.items(), key=lambda item: order.get(item[1].run.__module__, len(order))))
 
 
 def verb(name: str):
