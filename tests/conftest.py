@@ -99,3 +99,17 @@ def prototypes(young_faces, old_faces):
         "young": average(young_faces), "young_textured": average(young_faces, texture=True),
         "old": average(old_faces), "old_textured": average(old_faces, texture=True),
     }
+
+
+@pytest.fixture(scope="session")
+def webmorph_samples() -> Path:
+    """WebMorph's three example batch files (``$FACETEX_WEBMORPH``, default ``formats/webmorph`` beside the
+    data folder's parent, ``../shared/formats/webmorph``); required where the data is."""
+    default = DATA.parent.parent / "formats" / "webmorph"
+    folder = Path(os.environ.get("FACETEX_WEBMORPH", default))
+    if (folder / "batchEdit.txt").exists():
+        return folder
+    msg = f"WebMorph's example batch files not found at {folder} (set FACETEX_WEBMORPH)"
+    if os.environ.get("FACETEX_REQUIRE_DATA") == "1":
+        pytest.fail(msg)
+    pytest.skip(msg)

@@ -118,6 +118,44 @@ def test_a_symlink_out_of_the_folder_is_refused(tmp_path, faces):
         s.server_close()
 
 
+@pytest.mark.parametrize("headers", [{"Host": "evil.example"}, {"Host": "evil.example:80"},
+                                     {"Origin": "http://evil.example"}, {"Origin": "null"},
+                                     {"Origin": "http://127.0.0.1:1"}])
+def test_a_foreign_host_or_origin_is_refused_and_changes_nothing(server, faces, headers):
+    # a page elsewhere that learned the token (DNS rebinding) must not read or save
+    before = (faces / "001_03.tem").read_bytes()
+    pts = read_tem(faces / "001_03.tem").points.tolist()
+    for path, data in (("/api/faces", None), ("/api/save/0", json.dumps({"points": pts}).encode())):
+        code, _ = _get(server, path, data=data, headers=headers)
+        assert code == 403, (headers, path)
+    assert (faces / "001_03.tem").read_bytes() == before and not (faces / "001_03.tem~").exists()
+    port = server.server_address[1]
+    ok = {"Host": f"localhost:{port}", "Origin": f"http://localhost:{port}"}
+    assert _get(server, "/api/faces", headers=ok)[0] == 200
+
+
+def test_a_point_no_reader_would_accept_is_not_saved(server, faces):
+    before = (faces / "001_03.tem").read_bytes()
+    pts = read_tem(faces / "001_03.tem").points.tolist()
+    pts[5] = [900000.0, 900000.0]
+    code, reply = _get(server, "/api/save/0", data=json.dumps({"points": pts}).encode())
+    assert code == 422 and b"outside" in reply
+    assert (faces / "001_03.tem").read_bytes() == before
+
+
+def test_a_planted_backup_link_is_replaced_not_written_through(server, faces, tmp_path):
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    (faces / "001_03.tem~").symlink_to(target)
+    pts = read_tem(faces / "001_03.tem").points.tolist()
+    pts[3] = [pts[3][0] + 1, pts[3][1]]
+    code, _ = _get(server, "/api/save/0", data=json.dumps({"points": pts}).encode())
+    assert code == 200
+    assert target.read_text() == "keep me"
+    backup = faces / "001_03.tem~"
+    assert not backup.is_symlink() and backup.read_bytes()[:4] == (faces / "001_03.tem").read_bytes()[:4]
+
+
 @pytest.mark.parametrize("body", [b"not json", b"[1, 2]", b'{"points": 5}', b'{"points": [[1, 2]]}',
                                   json.dumps({"points": [["a", 1]] * 189}).encode(),
                                   json.dumps({"points": [[float("nan"), 1]] * 189}).encode(), b""])

@@ -90,7 +90,7 @@ CASES = {
                      {"inputs": ["{d}/young.png", "{d}/young_textured.png", "{d}/old.png"], "output": "plot.png"},
                      lambda d, o: write_image(o / "plot.png", ft.texture_plot(
                          _face(d, "young"), [_face(d, "young_textured"), _face(d, "old")]).figure)),
-    "delineate": (["{d}/photo.png", "-o", "{o}/tems", "--copy-image", "--overwrite"],
+    "delineate": (["{d}/photo.png", "-o", "{o}/tems", "--overwrite"],
                   {"inputs": ["{d}/photo.png"], "output": "tems"},
                   lambda d, o: ft.write_tem(_mk(o / "tems") / "photo.tem",
                                             ft.delineate(ft.read_image(d / "photo.png"))[0].face.template)),

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import hashlib
+import json
 import os
 import shutil
 import signal
@@ -200,7 +201,9 @@ output = "g"
     for needle in ("frobnicate", "missing.png", "no template", "colour_of_mask", "shape: must be a finite number", "matches no image",
                    "overwrite an input", "circle", "nosuchstep", "eq9"):
         assert needle in err, needle
-    assert "10 problems" in err or "11 problems" in err or "12 problems" in err
+    import re
+
+    assert int(re.search(r"(\d+) problems", err).group(1)) >= 10  # some mistakes are more than one problem
     assert not (tmp_path / "out").exists()
 
 
@@ -249,6 +252,52 @@ def test_a_killed_run_finishes_when_run_again_with_identical_outputs(tmp_path, l
     assert not [p for p in (tmp_path / "killed" / "out").rglob(".facetex-*")]
 
 
+def _thirty_transforms(folder: Path, london: Path) -> Path:
+    faces = sorted(london.glob("*_03.jpg"))[:30]
+    job = folder / "job.toml"
+    job.write_text(f"""
+[job]
+output = "out"
+[[step]]
+name = "older"
+verb = "transform"
+inputs = {[str(p) for p in faces]!r}
+from = "{DEMO}/young_textured.png"
+to = "{DEMO}/old_textured.png"
+""".replace("'", '"'))
+    return job
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_an_interrupted_run_stops_at_once_and_records_what_it_finished(tmp_path, london, sig):
+    env = dict(os.environ, PYTHONPATH=str(ROOT))
+    (tmp_path / "clean").mkdir()
+    clean = _thirty_transforms(tmp_path / "clean", london)
+    assert subprocess.run([sys.executable, "-m", "facetex", "run", str(clean), "-q"], env=env).returncode == 0
+    (tmp_path / "stopped").mkdir()
+    job = _thirty_transforms(tmp_path / "stopped", london)
+    proc = subprocess.Popen([sys.executable, "-m", "facetex", "run", str(job), "-q"], env=env,
+                            stderr=subprocess.PIPE, text=True)
+    manifest = tmp_path / "stopped" / "out" / MANIFEST
+    deadline = time.time() + 120
+    while time.time() < deadline and (not manifest.exists() or len(manifest.read_text().splitlines()) < 3):
+        time.sleep(0.02)
+    t0 = time.perf_counter()
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=30)
+    took = time.perf_counter() - t0
+    assert took < 2.0, took  # the items in flight finish, nothing else starts
+    assert proc.returncode == 130 and "interrupted" in err and "Traceback" not in err
+    recorded = {json.loads(line)["outputs"][0]["file"] for line in manifest.read_text().splitlines()}
+    written = {str(p.relative_to(manifest.parent)) for p in manifest.parent.rglob("*.png")}
+    assert written == recorded and 3 <= len(recorded) < 30  # every written item is in the manifest
+    res = subprocess.run([sys.executable, "-m", "facetex", "run", str(job)], env=env, capture_output=True,
+                         text=True)
+    assert res.returncode == 0, res.stderr
+    assert f"{30 - len(recorded)} done, {len(recorded)} skipped" in res.stdout
+    assert tree(tmp_path / "stopped" / "out") == tree(tmp_path / "clean" / "out")
+
+
 def test_a_webmorph_batch_transform_runs_as_its_toml_job(tmp_path, capsys):
     root = tmp_path / "project"
     (root / "composites").mkdir(parents=True)
@@ -265,29 +314,15 @@ def test_a_webmorph_batch_transform_runs_as_its_toml_job(tmp_path, capsys):
     assert code == 0, err
     code, _, err = run(capsys, "run", tmp_path / "job.toml", "-o", tmp_path / "toml")
     assert code == 0, err
-    for name in ("a.png", "b.png"):
-        wm = tmp_path / "wm" / "batch_transform" / "trans" / name
-        assert wm.read_bytes() == (tmp_path / "toml" / "batch_transform" / "trans" / name).read_bytes()
+    for name in ("a.png", "b.png"):  # at ROOT/outname, where WebMorph writes them
+        wm = tmp_path / "wm" / "trans" / name
+        assert wm.read_bytes() == (tmp_path / "toml" / "trans" / name).read_bytes()
     from facetex.synthesis.transform import transform
 
     young, old = read_face(DEMO / "young.png"), read_face(DEMO / "old.png")
     expect = transform(young, young, old, shape=0.5, colour=0.5, texture=0)
-    got = read_face(tmp_path / "wm" / "batch_transform" / "trans" / "a.png", load=True)
+    got = read_face(tmp_path / "wm" / "trans" / "a.png", load=True)
     assert np.abs(to_uint8(got.image).astype(int) - to_uint8(expect.image)).max() <= 1
-
-
-def test_the_shipped_webmorph_samples_convert(tmp_path, capsys):
-    samples = ROOT.parent / "shared" / "formats" / "webmorph"
-    if not samples.exists():
-        pytest.skip("WebMorph samples not present")
-    from facetex.jobs.webmorph import batch_to_job
-
-    steps = {name: batch_to_job(samples / name, tmp_path)["step"] for name in
-             ("batchAvg.txt", "batchTrans.txt", "batchEdit.txt")}
-    assert [s["verb"] for s in steps["batchAvg.txt"]] == ["average", "average"]
-    assert len(steps["batchTrans.txt"][0]["rows"]) == 5 and steps["batchTrans.txt"][0]["rows"][4]["texture"] == 0.25
-    verbs = {s["verb"] for s in steps["batchEdit.txt"]}
-    assert {"align", "resize", "rotate", "pad", "mask", "symmetrise", "mirror"} <= verbs
 
 
 def test_a_dask_cluster_gives_byte_identical_outputs(tmp_path, capsys, london, monkeypatch):

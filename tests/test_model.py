@@ -235,7 +235,7 @@ def test_transform_along_a_model_direction_makes_faces_older(aged_model, london,
                          (["--model", aged_model, "--along", "height=+3"], "no 'height' direction"),
                          (["--model", aged_model, "--along", "face_age"], "COVARIATE=AMOUNT"),
                          (["--model", aged_model, "--along", "face_age=1", "--from", subject], "not both"),
-                         ([], "needs --from")):
+                         ([], "transform needs two prototypes")):
         code, _, err = run(capsys, "transform", subject, *argv, "-o", tmp_path / "bad.png")
         assert code == 1 and needle in err and len(err.strip().splitlines()) == 1, (argv, err)
         assert not (tmp_path / "bad.png").exists()

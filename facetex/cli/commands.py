@@ -20,6 +20,7 @@ HINTS = {
     "skip_bad": "pass --skip-bad to go on without it",
     "layout": "give one with --layout FILE.json",
     "resize": "pass --resize to scale every face to the most common size",
+    "keep_unlikely": "pass --keep-unlikely to keep it",
     "overwrite": "pass --overwrite to replace it",
     "max_pixels": "raise it with --max-pixels or FACETEX_MAX_PIXELS",
     "pupils": "give the pupils with --pupils X1,Y1,X2,Y2 to start there",
@@ -190,7 +191,8 @@ def run_verb(verb, args) -> int:
         if raw is None:
             raw = [getattr(args, f"_input_{i}") for i in range(len(verb.inputs.names))]
         if verb.inputs.kind == "faces":
-            inputs = expand_inputs(raw, with_template=True, warn=ctx.report)
+            # folders expanded; a face named twice is the verb's to judge (once with a warning, or counted)
+            inputs = expand_inputs(raw, with_template=True, warn=ctx.report, repeats="count")
         elif verb.inputs.kind == "images":
             inputs = expand_inputs(raw, warn=ctx.report)
         else:

@@ -34,7 +34,6 @@ import json
 import mimetypes
 import re
 import secrets
-import shutil
 import threading
 from dataclasses import dataclass
 from http import HTTPStatus
@@ -59,6 +58,10 @@ class EditFace:
     root: Path
     flag: float | None = None
     saved: int = 0
+
+
+#: The names this server answers to (with its port): it listens on 127.0.0.1 only.
+LOOPBACK_NAMES = ("127.0.0.1", "localhost")
 
 
 def _inside(path: Path, root: Path) -> bool:
@@ -173,10 +176,25 @@ class Handler(BaseHTTPRequestHandler):
                 raise _Bad(HTTPStatus.FORBIDDEN, "file links outside the folder given")
         return k, face
 
+    def _local_origin(self) -> bool:
+        """The request names this server as its host, and comes (if it says) from a page of this server: a page
+        elsewhere that learned the token (a DNS-rebinding attack) is refused."""
+        port = self.server.server_address[1]
+        allowed = {f"{h}:{port}" for h in LOOPBACK_NAMES}
+        host = (self.headers.get("Host") or "").strip().lower()
+        if host not in allowed:
+            return False
+        origin = self.headers.get("Origin")
+        if origin is not None and origin.strip().lower() not in {f"http://{a}" for a in allowed}:
+            return False
+        return True
+
     def _route(self):
         url = urlparse(self.path)
         if ".." in url.path or "//" in url.path or "\\" in url.path:
             raise _Bad(HTTPStatus.BAD_REQUEST, "bad path")
+        if not self._local_origin():
+            raise _Bad(HTTPStatus.FORBIDDEN, "this editor answers its own address only")
         if not self._authorised(parse_qs(url.query)):
             raise _Bad(HTTPStatus.FORBIDDEN, "missing or wrong token")
         parts = [p for p in url.path.split("/") if p]
@@ -290,11 +308,20 @@ class Handler(BaseHTTPRequestHandler):
 
     def _save(self, face: EditFace, template, points: np.ndarray) -> None:
         from facetex.core.files import atomic_write_bytes
+        from facetex.io.faces import image_size
+        from facetex.types.face import check_points
 
+        new = template.with_points(points)
+        try:  # what every reader of the template will accept, checked before anything is written
+            check_points(new, image_size(face.image), face.tem)
+        except FacetexError as exc:
+            raise _Bad(HTTPStatus.UNPROCESSABLE_ENTITY, exc.reason) from None
         with self.server.lock:
-            text = format_tem(template.with_points(points))
+            text = format_tem(new)
             backup = face.tem.with_name(face.tem.name + "~")
-            shutil.copyfile(face.tem, backup)
+            # the previous version, written as a new file in place (a link planted as NAME.tem~ is replaced,
+            # never written through)
+            atomic_write_bytes(backup, face.tem.read_bytes())
             atomic_write_bytes(face.tem, text.encode("utf-8"))
             face.saved += 1
 

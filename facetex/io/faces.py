@@ -140,6 +140,11 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
     image_path = Path(image_path)
     if not np.isfinite(face.template.points).all():
         raise FacetexError("refusing to write non-finite point coordinates", tem_path_for(image_path))
+    try:  # what facetex writes, facetex reads: the readers' rule, applied before anything is written
+        check_points(face.template, face.size, tem_path_for(image_path))
+    except FacetexError as exc:
+        raise FacetexError(f"refusing to write a template no reader would accept: {exc.reason}",
+                           tem_path_for(image_path)) from None
     chunks = {}
     if face.regions is not None:  # a prototype's member regions travel inside its PNG
         kind, body = face.regions.png_chunk()
@@ -157,22 +162,26 @@ def folder_images(folder: Path, with_template: bool = False) -> list[Path]:
 
 
 def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = False,
-                  warn: Callable[[str], None] | None = None) -> list[Path]:
+                  warn: Callable[[str], None] | None = None, repeats: str = "once") -> list[Path]:
     """Paths as given, each folder replaced by its images (sorted; with a ``.tem`` beside, if asked).
 
-    A file named twice is kept once (``warn`` is told).
+    A file named twice is kept once (``warn`` is told), or with ``repeats="count"`` as often as it is named
+    (a WebMorph batch average weights a face so).
     """
     out, seen = [], set()
     for p in map(Path, paths):
         if p.is_dir():
             found = folder_images(p, with_template)
             if not found:
-                raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images", p)
+                subs = [q for q in p.iterdir() if q.is_dir() and not q.name.startswith(".")]
+                raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images" + (
+                    f" (its {len(subs)} subfolder{'s' * (len(subs) != 1)} are not searched: name them)" if subs
+                    else ""), p)
         else:
             found = [p]
         for q in found:
             key = same_file_key(q)
-            if key in seen:
+            if key in seen and repeats != "count":
                 if warn:
                     warn(f"{q}: listed more than once; used once")
                 continue
@@ -182,7 +191,7 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
 
 
 def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, layout=None,
-               warn: Callable[[str], None] | None = None):
+               warn: Callable[[str], None] | None = None, repeats: str = "once"):
     """The :class:`~facetex.types.face.Face` of every input (templates read and checked, pixels on disk).
 
     With ``skip_bad`` every bad face is reported through ``warn`` and left
@@ -199,6 +208,8 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
         As for :func:`read_face`.
     warn : callable, optional
         ``warn(line)``: where skipped faces are reported (default: the run's report, standard error).
+    repeats : {"once", "count"}, optional
+        A face named twice: used once with a warning (default), or each time it is named.
 
     Returns
     -------
@@ -216,7 +227,7 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
     from facetex.io.faces import read_face
 
     warn = warn or _stderr
-    paths = expand_inputs(paths, with_template=True, warn=warn)
+    paths = expand_inputs(paths, with_template=True, warn=warn, repeats=repeats)
     faces, bad = [], []
     for p in paths:
         try:

@@ -43,7 +43,14 @@ _WRITE_EXT = {".png", ".jpg", ".jpeg", ".tif", ".tiff", ".bmp"}
 
 
 def header_size(source) -> tuple[int, int] | None:
-    """``(height, width)`` from an image's header (a path or a file object), without decoding; None if unknown."""
+    """``(height, width)`` from an image's header (a path or a file object), without decoding, as the image
+    is shown (a phone photo's EXIF orientation applied); None if unknown."""
+    got = header_info(source)
+    return None if got is None else got[0]
+
+
+def header_info(source) -> tuple[tuple[int, int], int] | None:
+    """``((height, width) as shown, EXIF orientation 1-8)`` from an image's header; None if unknown."""
     import warnings
 
     from PIL import Image
@@ -53,9 +60,14 @@ def header_size(source) -> tuple[int, int] | None:
             warnings.simplefilter("ignore")  # Pillow's own bomb warning: we apply our own limit
             with Image.open(source) as im:
                 w, h = im.size
-        return h, w
+                try:
+                    orientation = int(im.getexif().get(0x0112, 1))
+                except Exception:  # a damaged EXIF block: the pixels as stored
+                    orientation = 1
+        orientation = orientation if 1 <= orientation <= 8 else 1
+        return ((w, h) if orientation >= 5 else (h, w)), orientation
     except Image.DecompressionBombError:
-        return (max_pixels() + 1, 1)  # beyond Pillow's own hard limit: certainly beyond ours
+        return (max_pixels() + 1, 1), 1  # beyond Pillow's own hard limit: certainly beyond ours
     except Exception:  # not a format Pillow knows
         return None
 
@@ -147,18 +159,35 @@ def _decode(path: str | os.PathLike) -> np.ndarray:
     data = read_bytes(path)
     if not data:
         raise FacetexError("image file is empty", path)
-    size = header_size(io.BytesIO(data))
+    info = header_info(io.BytesIO(data))
+    size, orientation = info if info is not None else (None, 1)
     if size is not None:
         check_size(size, path)
     check_structure(data, path)
     raw = cv2.imdecode(np.frombuffer(data, np.uint8), cv2.IMREAD_UNCHANGED)
     if raw is None:
         raise FacetexError("cannot read image (not an image file, or corrupt)", path)
+    raw = oriented(raw, orientation)  # as every browser shows it, so a template drawn on it matches
     check_size(raw.shape[:2], path)
     if size is not None and tuple(raw.shape[:2]) != tuple(size):
         raise FacetexError(f"image decodes to {raw.shape[1]} x {raw.shape[0]} pixels but its header says "
                            f"{size[1]} x {size[0]} (damaged file?)", path)
     return raw
+
+
+def oriented(raw: np.ndarray, orientation: int) -> np.ndarray:
+    """The stored pixels turned as EXIF ``orientation`` (1-8) says the image is shown.
+
+    Examples
+    --------
+    >>> a = np.arange(6).reshape(2, 3)
+    >>> oriented(a, 6).tolist()  # stored turned left: shown turned a quarter clockwise
+    [[3, 0], [4, 1], [5, 2]]
+    """
+    turn = {1: lambda a: a, 2: lambda a: a[:, ::-1], 3: lambda a: a[::-1, ::-1], 4: lambda a: a[::-1],
+            5: lambda a: np.swapaxes(a, 0, 1), 6: lambda a: np.rot90(a, -1), 7: lambda a: np.rot90(a, -1)[::-1],
+            8: lambda a: np.rot90(a, 1)}
+    return np.ascontiguousarray(turn.get(orientation, turn[1])(raw))
 
 
 def read_image_cached(path: str | os.PathLike) -> np.ndarray:

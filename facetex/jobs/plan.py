@@ -56,6 +56,10 @@ STEP_KEYS = {"name", "verb", "inputs", "output", "rows", "table", "max_pixels", 
 ROW_INPUT = ("subject", "input", "image", "face")
 #: Settings a step (or the [job] table) may give for its items' runs.
 SETTINGS = ("max_pixels", "workers")
+#: What ``[job]`` may hold: the output folder, where the job came from (a converted batch file) and settings.
+JOB_KEYS = {"output", "source", *SETTINGS}
+#: Files of the job's own in its output folder: no step may write them.
+RESERVED = ("manifest.jsonl", "report.html")
 
 
 @dataclass
@@ -155,6 +159,8 @@ def read_toml(path: Path) -> dict:
         raise FacetexError("job file is not UTF-8 text", path) from None
     except tomllib.TOMLDecodeError as exc:
         raise FacetexError(f"not a valid TOML job file ({exc})", path) from None
+    except RecursionError:
+        raise FacetexError("a value of the job file is nested too deeply to be a job's", path) from None
 
 
 def load_job(path: str | os.PathLike, data: dict | None = None, root: str | os.PathLike | None = None) -> Plan:
@@ -179,6 +185,9 @@ def load_job(path: str | os.PathLike, data: dict | None = None, root: str | os.P
     for key in data:
         if key not in ("job", "step"):
             problems.add(str(path), f"unknown section [{key}] (use [job] and [[step]])")
+    for key in job:
+        if key not in JOB_KEYS:
+            problems.add("[job]", f"unknown key {key!r} (use {', '.join(sorted(JOB_KEYS))})")
     job_settings = {k: job[k] for k in SETTINGS if k in job}
 
     names: list[str] = []
@@ -190,7 +199,7 @@ def load_job(path: str | os.PathLike, data: dict | None = None, root: str | os.P
 
     steps: dict[str, Step] = {}
     planned: dict[str, list[Path]] = {}  # step -> its outputs (known before anything runs)
-    order = _order(raw_steps, names, problems)
+    order = _order(raw_steps, names, problems, base)
     for k in order:
         raw, name = raw_steps[k], names[k]
         where = f"step {name!r}"
@@ -205,7 +214,7 @@ def load_job(path: str | os.PathLike, data: dict | None = None, root: str | os.P
         step = _expand(raw, name, verb, base, out_root, planned, problems, job_settings)
         steps[name] = step
         planned[name] = step.outputs
-    _check_outputs(list(steps.values()), problems)
+    _check_outputs(list(steps.values()), problems, out_root)
     if problems:
         raise FacetexError(f"{len(problems)} problem{'s' * (len(problems) != 1)} in the job; nothing was run:\n  "
                            + "\n  ".join(problems), path)
@@ -217,7 +226,7 @@ def _refs(value) -> set[str]:
     return {v[1:].split("/")[0] for v in vals if isinstance(v, str) and v.startswith("@")}
 
 
-def _order(raw_steps, names, problems) -> list[int]:
+def _order(raw_steps, names, problems, base: Path) -> list[int]:
     """Steps in an order where every step comes after those it refers to; cycles reported."""
     deps = {}
     for k, raw in enumerate(raw_steps):
@@ -226,7 +235,10 @@ def _order(raw_steps, names, problems) -> list[int]:
             for key, v in raw.items():
                 if key not in ("name", "verb", "output", "rows", "table"):
                     refs |= _refs(v)
-            for row in raw.get("rows", []) if isinstance(raw.get("rows", []), list) else []:
+            rows = raw.get("rows", [])
+            if "table" in raw:  # a table file's @refs order the steps too (its problems are reported later)
+                rows = _rows({"table": raw["table"]}, base, "", _Problems()) or []
+            for row in rows if isinstance(rows, list) else []:
                 if isinstance(row, dict):
                     for v in row.values():
                         refs |= _refs(v)
@@ -262,7 +274,10 @@ def _resolve(value: str, base: Path, planned: dict, where: str, problems, *, fac
         if outs is None:
             return []  # reported by _order
         found = [p for p in outs if p.suffix.lower() in suffixes and (not name or p.name == name)]
-        if not many and len(found) != 1:
+        if not found:
+            problems.add(where, f"{value} names no file step {ref!r} writes" + (
+                f" (it writes {', '.join(sorted({p.name for p in outs})[:5])}...)" if outs else ""))
+        elif not many and len(found) != 1:
             problems.add(where, f"{value} names {len(found)} files; this needs exactly one")
         return found
     found = _literal(value, base, where, problems, face)
@@ -291,6 +306,10 @@ def _literal(value: str, base: Path, where: str, problems, face: bool) -> list[P
     return [p]
 
 
+#: A table cell (or line) longer than this is not a cell of a study's table.
+MAX_CELL = 128 * 1024
+
+
 def _rows(raw: dict, base: Path, where: str, problems) -> list[dict] | None:
     if "rows" in raw and "table" in raw:
         problems.add(where, "give rows or table, not both")
@@ -303,11 +322,24 @@ def _rows(raw: dict, base: Path, where: str, problems) -> list[dict] | None:
     if "table" in raw:
         p = Path(str(raw["table"]))
         p = p if p.is_absolute() else base / p
+        from io import StringIO
+
+        from facetex.io.text import read_text
+
         try:
-            with open(p, newline="", encoding="utf-8-sig") as fh:
-                rows = list(csv.DictReader(fh))
-        except OSError as exc:
-            problems.add(where, f"cannot read table {raw['table']!r} ({exc.strerror})")
+            text = read_text(p, "table")
+            if max((len(line) for line in text.splitlines()), default=0) > MAX_CELL:
+                problems.add(where, f"table {raw['table']!r} has a line over {MAX_CELL // 1024} KB")
+                return []
+            rows = list(csv.DictReader(StringIO(text, newline="")))
+        except FacetexError as exc:
+            problems.add(where, f"table {raw['table']!r}: {exc.reason}")
+            return []
+        except csv.Error as exc:
+            problems.add(where, f"table {raw['table']!r} is not a CSV table ({exc})")
+            return []
+        if not rows:
+            problems.add(where, f"table {raw['table']!r} has no rows under its header")
             return []
         return [{k.strip(): _number(v) for k, v in r.items() if k and v not in (None, "")} for r in rows]
     return None
@@ -459,22 +491,31 @@ def _item(verb, step, label, inputs, out: Path, options, base, planned, where, p
         return None
     values, files = got
     try:
+        if verb.check is not None:
+            verb.check(values, out)
         outputs = list(verb.outputs(inputs, out, values))
     except FacetexError as exc:
-        problems.add(where, str(exc))
+        problems.add(where, f"{exc.param}: {exc.reason}" if exc.param and exc.path is None else str(exc))
         return None
     shown = {k: v for k, v in options.items() if not (verb.job_name == "delineate" and k in ("copy_image", "overwrite"))}
     return Item(step, label, verb, values, list(inputs), out, outputs, list(inputs) + files, settings, options=shown)
 
 
-def _check_outputs(steps: list[Step], problems) -> None:
-    """Every output written by one item only, and never over a user's input (one no step produces)."""
+def _check_outputs(steps: list[Step], problems, root: Path) -> None:
+    """Every output written by one item only, inside the job's output folder (not over its own manifest or
+    report), and never over a user's input (one no step produces)."""
     user = problems.user_inputs
     seen: dict[str, str] = {}
+    real_root = Path(os.path.realpath(root))
     for s in steps:
         for it in s.items:
             here = f"step {s.name!r} item {it.label}"
             for o in it.outputs:
+                real = Path(os.path.realpath(o))
+                if real_root not in real.parents:
+                    problems.add(here, f"writes {o}, outside the job's output folder {root}")
+                elif real.parent == real_root and real.name in RESERVED:
+                    problems.add(here, f"writes {real.name}, the job's own record")
                 key = str(o.resolve())
                 if key in seen and seen[key] != here:
                     problems.add(here, f"writes {o.name}, which {seen[key]} writes too")

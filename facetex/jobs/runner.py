@@ -30,7 +30,10 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ThreadPoolExecutor, as_completed
+import signal
+import threading
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -160,20 +163,37 @@ class Summary:
 class Manifest:
     """The append-only record of finished items (one JSON object per line)."""
 
-    def __init__(self, root: Path, ctx=None):
+    def __init__(self, root: Path, ctx=None, warn=None):
         self.path = root / MANIFEST
+        self.real_root = Path(os.path.realpath(root))
         self.ctx = ctx
         self.done: dict[str, dict] = {}
-        if self.path.exists():
+        bad = 0
+        if self.path.is_file():
             for line in self.path.read_text(encoding="utf-8", errors="replace").splitlines():
-                try:
-                    rec = json.loads(line)
-                except ValueError:
-                    continue  # a line cut short by a killed run
+                rec = self._record(line)
+                if rec is None:
+                    bad += line.strip() != ""  # a line cut short by a killed run, or damage: ignored
+                    continue
                 if rec.get("status") == "done":
                     self.done[rec["key"]] = rec
                 else:
-                    self.done.pop(rec.get("key"), None)
+                    self.done.pop(rec["key"], None)
+        if bad and warn is not None:
+            warn(f"{self.path}: {bad} damaged line{'s' * (bad != 1)} ignored (those items are made again)")
+
+    @staticmethod
+    def _record(line: str) -> dict | None:
+        """A well-formed record of the manifest, or None."""
+        try:
+            rec = json.loads(line)
+        except (ValueError, RecursionError):
+            return None
+        if not (isinstance(rec, dict) and isinstance(rec.get("key"), str) and isinstance(rec.get("outputs"), list)
+                and all(isinstance(o, dict) and isinstance(o.get("file"), str) and isinstance(o.get("sha256"), str)
+                        for o in rec["outputs"])):
+            return None
+        return rec
 
     def finished(self, key: str) -> bool:
         rec = self.done.get(key)
@@ -181,14 +201,23 @@ class Manifest:
             return False
         for out in rec["outputs"]:
             p = self.path.parent / out["file"]
-            if not p.exists() or file_hash(p, self.ctx) != out["sha256"]:
+            real = Path(os.path.realpath(p))
+            # only files of this run's folder are ever hashed (a damaged record could name /dev/zero)
+            if self.real_root not in real.parents or not real.is_file():
+                return False
+            if file_hash(p, self.ctx) != out["sha256"]:
                 return False
         return True
 
     def append(self, record: dict) -> None:
         line = json.dumps(record, sort_keys=True) + "\n"
-        with open(self.path, "a", encoding="utf-8") as fh:
-            fh.write(line)
+        with open(self.path, "a+b") as fh:
+            fh.seek(0, os.SEEK_END)
+            if fh.tell():  # a line cut short by a killed run must not swallow this record
+                fh.seek(-1, os.SEEK_END)
+                if fh.read(1) != b"\n":
+                    line = "\n" + line
+            fh.write(line.encode("utf-8"))
             fh.flush()
             os.fsync(fh.fileno())
         if record["status"] == "done":
@@ -205,15 +234,18 @@ def run_plan(plan: Plan, *, jobs: int | None = None, scheduler: str | None = Non
     ctx = context or current()
     warn = warn or (lambda line: print(f"facetex: {line}", file=sys.stderr))
     root = make_folder(plan.root)
-    manifest = Manifest(root, ctx)
+    manifest = Manifest(root, ctx, warn)
     summary = Summary()
     t0 = time.perf_counter()
     client = _dask_client(scheduler) if scheduler else None
+    stop = threading.Event()
     try:
-        _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx)
+        with _stopping_on_signals(stop):
+            _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx, stop)
     finally:
         if client is not None:
             client.close()
+    summary.interrupted = stop.is_set()
     summary.seconds = time.perf_counter() - t0
     write_report(plan, summary, root)
     return summary
@@ -227,13 +259,52 @@ def _provenance(item: Item, inputs: list[dict]) -> dict:
             "inputs": inputs}
 
 
-def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx) -> None:
+@contextmanager
+def _stopping_on_signals(stop: threading.Event):
+    """Within the block, SIGINT and SIGTERM set ``stop`` instead of raising: the run finishes the items in
+    flight, records them, and stops (a second signal stops at once). Outside the main thread: as it is."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        if stop.is_set():
+            raise KeyboardInterrupt
+        stop.set()
+
+    old = {s: signal.signal(s, handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+
+
+def _completed(futures: dict, stop: threading.Event):
+    """``(job, result)`` of each future as it finishes; once ``stop`` is set, the ones not started are
+    cancelled and only those in flight are waited for."""
+    pending = set(futures)
+    while pending:
+        if stop.is_set():
+            for f in pending:
+                f.cancel()
+            pending = {f for f in pending if not f.cancelled()}
+            if not pending:
+                return
+        done, pending = wait(pending, timeout=0.1, return_when=FIRST_COMPLETED)
+        for f in done:
+            if not f.cancelled():
+                yield futures[f], f.result()
+
+
+def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx, stop=None) -> None:
     import cv2
 
     from facetex.core.files import make_folder
     from facetex.core.parallel import default_workers
     from facetex.core.progress import track
 
+    stop = stop or threading.Event()
     opencv_threads = cv2.getNumThreads()
     failed_steps: set[str] = set()
     for step in plan.steps:
@@ -275,7 +346,7 @@ def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx)
                 cv2.setNumThreads(1)  # the items fill the cores; OpenCV's own pool would only contend with them
             futs = {pool.submit(run_item, it, ctx.derive(provenance=_provenance(it, inp)), workers == 1):
                     (it, inp, key) for it, inp, key in todo}
-            results = ((futs[f], f.result()) for f in as_completed(futs))
+            results = _completed(futs, stop)
         for (item, inputs, key), (status, error, seconds) in track(results, len(todo), step.name, progress):
             outputs = []
             if status == "done":
@@ -297,8 +368,11 @@ def _run_steps(plan, jobs, client, progress, warn, manifest, summary, root, ctx)
                 failed_steps.add(step.name)
                 warn(f"error: step {step.name!r} item {item.label}: {error}")
         if client is None:
-            pool.shutdown()
+            pool.shutdown(cancel_futures=True)
             cv2.setNumThreads(opencv_threads)
+        if stop.is_set():
+            warn(f"interrupted: the finished items are recorded in {MANIFEST}; run the job again to make the rest")
+            return
 
 
 def _dask_client(address: str):

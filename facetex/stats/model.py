@@ -1002,6 +1002,13 @@ def model_direction(model: FaceModel, covariate: str, *, repeats: int = 20, log:
         raise FacetexError(f"{covariate} has {have} faces with a value and {distinct} distinct value"
                            f"{'s' * (distinct != 1)}; a direction needs at least 5 faces and 2 values",
                            param="covariate")
+    if covariate in model.levels:  # a two-level covariate: every fold of the 5-fold check needs both levels
+        known = values[~np.isnan(values)]
+        counts = {name: int((known == code).sum()) for code, name in enumerate(model.levels[covariate])}
+        if min(counts.values()) < 5:
+            raise FacetexError(f"{covariate} has " + " and ".join(f"{n} face{'s' * (n != 1)} {name!r}"
+                                                                   for name, n in counts.items())
+                               + "; a two-level direction needs at least 5 faces of each", param="covariate")
     parts = list(model.parts)
     combos = [[p] for p in parts] + ([parts] if len(parts) > 1 else [])
     report = {"n": have, "missing": int(np.isnan(values).sum()), "parts": {}}

@@ -60,7 +60,13 @@ class Delineation:
         return np.argsort(-self.point_scores)[:k]
 
 
-def delineate(image, *, model=None, pupils=None, faces: str = "largest") -> list[Delineation]:
+#: A detected fit scoring above this expected NME is taken for no face: a photograph of an object scores
+#: 0.18, coins 0.12, a small face in a 512 px photograph 0.08, a London face 0.02-0.05.
+NOT_A_FACE = 0.15
+
+
+def delineate(image, *, model=None, pupils=None, faces: str = "largest",
+              keep_unlikely: bool = False) -> list[Delineation]:
     """Place a template on the faces of a photograph: the largest face, or every face found.
 
     Parameters
@@ -72,6 +78,9 @@ def delineate(image, *, model=None, pupils=None, faces: str = "largest") -> list
     pupils : sequence of 4 numbers, optional
         ``(x1, y1, x2, y2)``: the pupils, image-left first, to start from instead of the face detector.
     faces : {"largest", "all"}
+    keep_unlikely : bool, optional
+        Keep a detection whose fit scores an expected NME above :data:`NOT_A_FACE` (a photograph of an
+        object): by default it is left out, and when nothing is left the error gives the score.
 
     Returns
     -------
@@ -101,6 +110,13 @@ def delineate(image, *, model=None, pupils=None, faces: str = "largest") -> list
             raise FacetexError(f"takes x1,y1,x2,y2 (image-left pupil first), got {pupils!r}", param="pupils")
         start = np.array([[v[0], v[1]], [v[2], v[3]]])
     fits = asm.fit_faces(img, m, faces, start)
+    if start is None and not keep_unlikely:
+        likely = [f for f in fits if not f.expected_nme > NOT_A_FACE]  # a NaN score (no quality model) stays
+        if fits and not likely:
+            best = min(f.expected_nme for f in fits)
+            raise FacetexError(f"no face found: the best fit scores expected NME {best:.2f}, above "
+                               f"{NOT_A_FACE} (not a face?)", hint="keep_unlikely")
+        fits = likely
     return [Delineation(Face(m.layout.template(f.points), img, layout=m.layout), float(f.expected_nme),
                         np.asarray(f.point_scores)) for f in fits]
 
@@ -293,7 +309,8 @@ def _delineate_one(path: Path, model, out: Path, values):
         if largest:  # its name is known: refuse before the work, not after
             check(out / f"{path.stem}.tem")
         image = read_image(path)
-        found = delineate(image, model=model, pupils=values["pupils"], faces=values["faces"])
+        found = delineate(image, model=model, pupils=values["pupils"], faces=values["faces"],
+                          keep_unlikely=values["keep_unlikely"])
         if not found:
             raise FacetexError("no face found", path, hint="pupils")
         rows, written = [], []
@@ -349,12 +366,15 @@ DELINEATE = declare(Verb(
            "points in yellow)", role="switch"),
      Param("pupils", optional(numbers(4)), None, "start from known pupil positions instead of the detector",
            metavar="X1,Y1,X2,Y2"),
+     Param("keep_unlikely", switch(), False, f"keep a fit whose score says it is probably not a face (expected "
+           f"NME over {NOT_A_FACE})", role="switch"),
      Param("faces", choice("largest", "all"), "largest", "the largest face (default: DIR/<stem>.tem) or every "
            "face (DIR/<stem>_<k>.tem)"),
      Param("flag", optional(number()), None, "list the faces whose expected NME (fit-quality score) exceeds "
            "this, to check by hand", metavar="NME"),
-     Param("copy_image", switch(), False, "also copy each photograph into DIR, so DIR holds delineated faces "
-           "ready for other commands", role="switch"),
+     Param("copy_image", switch(), True, "write the templates only (by default each photograph is copied "
+           "beside its template, so DIR holds faces every other command, and facetex edit, can use)",
+           role="switch", inverted="--no-copy-image"),
      *common("workers", "max_pixels")),
     _run_delineate, _delineate_outputs, output="folder",
     examples=("facetex delineate photos/*.jpg -o tems/",

@@ -54,7 +54,7 @@ def faces(inputs: Sequence[Path], values: dict, ctx, *, many: bool = True):
     from facetex.io.faces import read_faces
 
     return read_faces(inputs, skip_bad=values.get("skip_bad", False), layout=values.get("layout"),
-                      warn=ctx.report)
+                      warn=ctx.report, repeats=values.get("repeats", "once"))
 
 
 def face(path, values: dict):

@@ -71,6 +71,8 @@ AVERAGE = declare(Verb(
      *params.texture("texture_mask", "texture_channels", "texture_passes"), *params.warp(),
      regions_param("do not record where the members have skin and hair (transforms then estimate it from the "
                    "prototype's image)"),
+     Param("repeats", choice("once", "count"), "once", "a face named more than once: used once, with a warning "
+           "(default), or counted each time, weighting the average (WebMorph's batch average)"),
      *common("layout", "skip_bad", "workers", "max_pixels")),
     _run_average, lambda inputs, output, values: [Path(output), tem_path_for(output)], output="image",
     examples=("facetex average faces/*.jpg -o young.png",
@@ -83,23 +85,28 @@ AVERAGE = declare(Verb(
 
 # --------------------------------------------------------------------------- transform
 
-def _run_transform(inputs, output, values, ctx) -> Result:
-    from facetex.synthesis.transform import transform
-
+def _check_transform(values, output=None) -> None:
     if values["model"] is not None:
         if values["source"] is not None or values["destination"] is not None:
-            raise FacetexError("give either --from and --to (two prototypes) or --model with --along, not both",
+            raise FacetexError("give either two prototypes (from and to) or a model with along, not both",
                                param="model")
         if values["along"] is None:
             raise FacetexError("a transform with a model needs a direction, COVARIATE=AMOUNT "
                                "(e.g. face_age=+15)", param="along")
+    elif values["source"] is None or values["destination"] is None:
+        raise FacetexError("transform needs two prototypes (from and to), or a model and along",
+                           param="source" if values["source"] is None else "destination")
+
+
+def _run_transform(inputs, output, values, ctx) -> Result:
+    from facetex.synthesis.transform import transform
+
+    _check_transform(values, output)
+    if values["model"] is not None:
         model = load_face_model(values["model"], ctx)
         extra = [Path(values["model"])]
         call = dict(library_values(transform, values), model=model, source=None, destination=None)
     else:
-        if values["source"] is None or values["destination"] is None:
-            raise FacetexError("transform needs --from SRC and --to DST (two prototypes), or --model and --along",
-                               param="source" if values["source"] is None else "destination")
         src, dst = face(values["source"], values), face(values["destination"], values)
         extra = [src.path, dst.path]
         call = dict(library_values(transform, values), source=src, destination=dst, model=None)
@@ -149,7 +156,7 @@ TRANSFORM = declare(Verb(
      regions_param("beyond the face proper, apply the prototypes' difference wherever it is, instead of skin's "
                    "to skin and hair's to hair, none to the backdrop and clothes (default)"),
      *common("layout", "skip_bad", "workers", "max_pixels")),
-    _run_transform, lambda inputs, output, values: each_outputs(inputs, output),
+    _run_transform, lambda inputs, output, values: each_outputs(inputs, output), check=_check_transform,
     examples=("facetex transform me.jpg -o me_older.png --from young.png --to old.png",
               "facetex transform me.jpg -o me_older_shape.png --from young.png --to old.png --colour 0",
               "facetex transform me.jpg -o me_caricature.png --from young.png --to old.png --shape 2 --colour 2",

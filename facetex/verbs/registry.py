@@ -321,6 +321,10 @@ class Verb:
         What ``-o`` is: ``"image"`` (OUT.png, and its .tem), ``"folder"``, ``"image or folder"``
         (a folder, or an image name for a single input), or a file suffix (``".npz"``, ``".csv"``),
         or ``""`` (it writes nothing: a report).
+    check : callable, optional
+        ``check(values, output)``: refuses a request that no single value's converter can see is wrong
+        (a transform with neither prototypes nor a model), with :class:`FacetexError`. A job runs it while it
+        plans, the verb again when it runs.
     output_optional : bool
         The command line may leave ``-o`` out (``model direction`` then updates its model file); a job
         always gives one, so a step never changes another step's file.
@@ -346,6 +350,7 @@ class Verb:
     output_help: str = ""
     together: Callable | None = None
     output_optional: bool = False
+    check: Callable | None = None
 
     def __post_init__(self):
         if self.fanout not in FANOUTS:

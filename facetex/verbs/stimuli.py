@@ -38,7 +38,8 @@ def _each(name: str, summary: str, function: str, extra_params=(), examples=(), 
 
     return declare(Verb(name, summary, "each", inputs, params_, run,
                         lambda inputs_, output, values: each_outputs(inputs_, output), examples=tuple(examples),
-                        description=description, aliases=tuple(aliases), **EACH))
+                        description=description, aliases=tuple(aliases),
+                        check=None if check is None else (lambda values, output: check(output, values)), **EACH))
 
 
 MIRROR = _each("mirror", "mirror faces left-right, relabelling the points by the layout's pairs",
