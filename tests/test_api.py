@@ -59,9 +59,11 @@ def test_every_verb_is_in_the_python_api_under_the_commands_name():
                 assert got == want, (name, p.name, got, want)
 
 
-#: A verb's parameters about the files it writes, not the faces it makes.
+#: A verb's parameters about the files it reads or writes, not the faces it makes.
 _FILES = {"delineate": {"copy_image", "overwrite", "show", "flag"}, "continuum": {"gif", "duration"},
-          "loop": {"gif", "duration"}}
+          "loop": {"gif", "duration"},
+          # a file named twice counts twice (WebMorph's weighting); in Python, a face listed twice does
+          "average": {"repeats"}}
 
 
 def _imported(code: str) -> set[str]:

@@ -510,10 +510,13 @@ def _check_outputs(steps: list[Step], problems, root: Path) -> None:
     for s in steps:
         for it in s.items:
             here = f"step {s.name!r} item {it.label}"
+            outside = False
             for o in it.outputs:
                 real = Path(os.path.realpath(o))
                 if real_root not in real.parents:
-                    problems.add(here, f"writes {o}, outside the job's output folder {root}")
+                    if not outside:  # one line for the item, not one per file
+                        problems.add(here, f"writes {o}, outside the job's output folder {root}")
+                    outside = True
                 elif real.parent == real_root and real.name in RESERVED:
                     problems.add(here, f"writes {real.name}, the job's own record")
                 key = str(o.resolve())

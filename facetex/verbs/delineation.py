@@ -254,19 +254,25 @@ def _run_delineate(inputs, output, values, ctx) -> Result:
     for image, got in zip(images, results):
         if isinstance(got, FacetexError):
             failed += 1
-            ctx.report(f"error: {ctx.explain(got)}")
+            if len(images) == 1:  # one image: its own error is the whole story
+                single = got
+            else:
+                ctx.report(f"error: {ctx.explain(got)}")
             continue
         got_rows, got_files = got
         rows += got_rows
         written += got_files
         for r in got_rows:
             ctx.say(f"{image.name}: wrote {out / r['template']} (expected NME {r['expected_nme']})")
-    with ctx.lock(f"table:{out.resolve()}"):  # items delineating into one folder merge their rows one at a time
-        _write_table(out / TABLE, rows, {p.name for p in images})
+    if rows or (out / TABLE).exists():  # nothing delineated, no table yet: nothing to write
+        with ctx.lock(f"table:{out.resolve()}"):  # items delineating into one folder merge their rows in turn
+            _write_table(out / TABLE, rows, {p.name for p in images})
     if values["flag"] is not None:
         flagged = [r for r in rows if r["flagged"] == "yes"]
         ctx.show(f"{len(flagged)} of {len(rows)} faces to check by hand (expected NME > {values['flag']:g})"
                 + "".join(f"\n  {r['template']}\t{r['expected_nme']}" for r in flagged))
+    if failed == 1 and len(images) == 1:
+        raise single
     if failed:
         raise FacetexError(f"{failed} of {len(images)} images not delineated")
     return Result(written)
