@@ -174,8 +174,9 @@ def context(args, verb=None, **changes):
             from facetex.verbs.registry import optional, whole
 
             settings[name] = optional(whole(1))(value, name)
-    return Context(Settings.from_environment().with_(**settings), progress=True,
-                   quiet=bool(getattr(args, "quiet", False)), describe=lambda exc: render(exc, verb), **changes)
+    quiet = bool(getattr(args, "quiet", False))
+    return Context(Settings.from_environment().with_(**settings), progress=not quiet, quiet=quiet,
+                   describe=lambda exc: render(exc, verb), **changes)
 
 
 def run_verb(verb, args) -> int:

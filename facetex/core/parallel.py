@@ -61,6 +61,17 @@ def imap(fn: Callable[[T], R], items: Iterable[T], workers: int | None = None) -
         return
     import contextvars
 
+    import cv2
+
+    opencv_threads = cv2.getNumThreads()
+    cv2.setNumThreads(1)  # our threads fill the cores; OpenCV's own pool inside each would only contend
+    try:
+        yield from _pooled(fn, items, workers, contextvars)
+    finally:
+        cv2.setNumThreads(opencv_threads)
+
+
+def _pooled(fn, items, workers, contextvars):
     with ThreadPoolExecutor(max_workers=workers) as pool:
         pending: deque = deque()
         for item in items:  # each task in a copy of the caller's context (its settings, see ThreadSetting)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 from typing import Iterable, Iterator, TypeVar
 
 T = TypeVar("T")
@@ -9,9 +10,8 @@ T = TypeVar("T")
 
 def track(items: Iterable[T], total: int | None = None, desc: str = "", enabled: bool = False) -> Iterator[T]:
     """Iterate ``items``, showing a progress bar on stderr when ``enabled`` and stderr is a terminal."""
-    if not enabled:
+    if not enabled or not sys.stderr.isatty():  # no bar in logs and CI, nor the 40 ms of importing tqdm
         return iter(items)
     from tqdm import tqdm
 
-    # disable=None: tqdm turns itself off when stderr is not a terminal (CI, logs).
-    return iter(tqdm(items, total=total, desc=desc, unit="face", disable=None, leave=False))
+    return iter(tqdm(items, total=total, desc=desc, unit="face", leave=False))

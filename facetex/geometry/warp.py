@@ -104,7 +104,8 @@ class Mesh:
         # so a source triangle gives its affine map by one product.
         D = np.concatenate([self.vertices[self.triangles], np.ones((len(self.triangles), 3, 1))], axis=2)
         self._dst_inv = np.linalg.pinv(D)  # (T, 3, 3); pinv copes with slivers
-        self._neighbours = _neighbours(self.triangles, len(self.vertices))
+        self._adjacency = _Adjacency(self.triangles, len(self.vertices))
+        self._collapsed = 1e-9 * _signed_area(self.vertices, self.triangles).clip(min=1.0)  # see folded()
         # Each row is a few dozen runs of one triangle; within a run the map is
         # linear in x, so maps are built run by run (np.repeat), not pixel by pixel.
         flat = self.labels.ravel()
@@ -133,8 +134,7 @@ class Mesh:
 
     def folded(self, src_vertices: np.ndarray) -> np.ndarray:
         """Boolean ``(T,)``: triangles whose orientation flips (or collapses) in the source."""
-        return _signed_area(src_vertices, self.triangles) <= 1e-9 * _signed_area(
-            self.vertices, self.triangles).clip(min=1.0)
+        return _signed_area(src_vertices, self.triangles) <= self._collapsed
 
     def _unfold(self, src: np.ndarray, sim) -> np.ndarray:
         bad = self.folded(src)
@@ -148,10 +148,10 @@ class Mesh:
             verts = np.unique(self.triangles[bad])
             verts = verts[movable[verts]]
             if round_ < SMOOTH_ROUNDS:
-                disp[verts] = np.array([disp[self._neighbours[v]].mean(axis=0) for v in verts])
+                disp[verts] = self._adjacency.mean(disp, verts)
             else:
                 # Shrink fold vertices and their neighbours toward the similarity.
-                ring = np.unique(np.concatenate([verts] + [self._neighbours[v] for v in verts]))
+                ring = np.unique(np.concatenate([verts, self._adjacency.of(verts)[0]]))
                 ring = ring[movable[ring]]
                 disp[ring] *= 0.5
             src = rigid + disp
@@ -298,12 +298,16 @@ def delaunay(points: np.ndarray) -> np.ndarray:
     inside = (tris >= 4).all(axis=1) & (tris < len(to_ours)).all(axis=1)
     tris = to_ours[tris[inside]]
     tris = tris[(tris >= 0).all(axis=1)]
-    tris = np.unique(np.sort(tris, axis=1), axis=0)
+    tris = np.sort(tris, axis=1)
+    n = len(pts)  # each row as one number, in the same (lexicographic) order: np.unique(axis=0), 5x faster
+    keys = np.unique((tris[:, 0] * n + tris[:, 1]) * n + tris[:, 2])
+    tris = np.c_[keys // (n * n), keys // n % n, keys % n]
     return tris[_signed_area(pts, tris) != 0]
 
 def _signed_area(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
-    a, b, c = v[tris[:, 0]], v[tris[:, 1]], v[tris[:, 2]]
-    return 0.5 * ((b[:, 0] - a[:, 0]) * (c[:, 1] - a[:, 1]) - (b[:, 1] - a[:, 1]) * (c[:, 0] - a[:, 0]))
+    t = v[tris]  # (T, 3, 2)
+    ab, ac = t[:, 1] - t[:, 0], t[:, 2] - t[:, 0]
+    return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
 
 
 def _orient_ccw(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
@@ -313,12 +317,27 @@ def _orient_ccw(v: np.ndarray, tris: np.ndarray) -> np.ndarray:
     return tris
 
 
-def _neighbours(tris: np.ndarray, n: int) -> list[np.ndarray]:
-    edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
-    edges = np.concatenate([edges, edges[:, ::-1]])
-    edges = np.unique(edges, axis=0)
-    split = np.searchsorted(edges[:, 0], np.arange(n + 1))
-    return [edges[split[i]:split[i + 1], 1] for i in range(n)]
+class _Adjacency:
+    """The vertices next to each vertex of a triangulation, as one flat index array (for vectorised rounds)."""
+
+    def __init__(self, tris: np.ndarray, n: int):
+        edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
+        edges = np.unique(np.concatenate([edges, edges[:, ::-1]]), axis=0)  # sorted by first vertex
+        self.flat = edges[:, 1]
+        self.start = np.searchsorted(edges[:, 0], np.arange(n))
+        self.count = np.diff(np.append(self.start, len(edges)))
+
+    def of(self, verts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The neighbours of ``verts``, concatenated in order, and how many each has."""
+        lens = self.count[verts]
+        first = np.cumsum(lens) - lens  # where each vertex's run begins in the result
+        pos = np.repeat(self.start[verts] - first, lens) + np.arange(lens.sum())
+        return self.flat[pos], lens
+
+    def mean(self, values: np.ndarray, verts: np.ndarray) -> np.ndarray:
+        """The mean of ``values`` ``(n, 2)`` over each of ``verts``' neighbours (each has at least one)."""
+        nbrs, lens = self.of(verts)
+        return np.add.reduceat(values[nbrs], np.cumsum(lens) - lens) / lens[:, None]
 
 
 def _containing_triangle(v: np.ndarray, tris: np.ndarray, q: np.ndarray) -> np.ndarray:
@@ -335,7 +354,7 @@ def _containing_triangle(v: np.ndarray, tris: np.ndarray, q: np.ndarray) -> np.n
 
 
 def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    """Triangle index of every pixel centre, ``(h, w)`` intp."""
+    """Triangle index of every pixel centre, ``(h, w)`` int32."""
     h, w = shape
     labels = np.full((h, w), -1, dtype=np.int32)
     shift = 4
@@ -346,4 +365,4 @@ def _rasterise(vertices: np.ndarray, tris: np.ndarray, shape: tuple[int, int]) -
     if missing.any():  # rasterisation gaps along edges: the triangle nearest by barycentric test
         ys, xs = np.nonzero(missing)
         labels[ys, xs] = _containing_triangle(vertices, tris, np.c_[xs, ys].astype(np.float64))
-    return labels.astype(np.intp)
+    return labels

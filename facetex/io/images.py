@@ -49,6 +49,20 @@ def header_size(source) -> tuple[int, int] | None:
     return None if got is None else got[0]
 
 
+def _exif(im):
+    """The EXIF block of an opened image, read from its header. A PNG's ``getexif()`` would decode the whole
+    image to look for an eXIf chunk after the pixels (40 ms a face); one before them is in ``info``."""
+    from PIL import Image
+
+    if im.format == "PNG":
+        exif = Image.Exif()
+        raw = im.info.get("exif")
+        if raw:
+            exif.load(raw)
+        return exif
+    return im.getexif()
+
+
 def header_info(source) -> tuple[tuple[int, int], int] | None:
     """``((height, width) as shown, EXIF orientation 1-8)`` from an image's header; None if unknown."""
     import warnings
@@ -61,7 +75,7 @@ def header_info(source) -> tuple[tuple[int, int], int] | None:
             with Image.open(source) as im:
                 w, h = im.size
                 try:
-                    orientation = int(im.getexif().get(0x0112, 1))
+                    orientation = int(_exif(im).get(0x0112, 1))
                 except Exception:  # a damaged EXIF block: the pixels as stored
                     orientation = 1
         orientation = orientation if 1 <= orientation <= 8 else 1

@@ -72,9 +72,14 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
         raise fail(f"line 1: the number of points must be positive, found {n}")
     if n > len(rows) - pos:  # checked before allocating: an absurd header costs nothing
         raise fail(f"file ends too early: the header says {n} points but only {len(rows) - pos} lines follow")
-    pts = np.empty((n, 2), dtype=np.float64)
-    point_rows = []
-    for i in range(n):
+    pts = _point_block(rows[pos:pos + n], n)
+    if pts is not None:  # the usual file: n rows of "x y", parsed at once
+        point_rows = list(range(pos, pos + n))
+        pos += n
+    else:
+        pts = np.empty((n, 2), dtype=np.float64)
+        point_rows = []
+    for i in range(n if not point_rows else 0):
         lineno, row = next_row()
         point_rows.append(lineno - 1)
         parts = row.split()
@@ -118,6 +123,20 @@ def parse_tem(text: str, path: str | os.PathLike = "<tem>") -> Template:
     lines_t = tuple(lines)
     source = TemSource(tuple(raw), tuple(point_rows), tail_start, pts.copy(), lines_t)
     return Template(pts, lines_t, source=source)
+
+
+def _point_block(block: list[str], n: int) -> np.ndarray | None:
+    """The ``(n, 2)`` points of ``n`` rows of exactly ``x y``, or None (blank rows, extra fields, bad numbers:
+    the row-by-row parse then says which line is at fault)."""
+    if len(block) < n:
+        return None
+    values = " ".join(block).split()
+    if len(values) != 2 * n or any(len(r.split()) != 2 for r in block):
+        return None
+    try:
+        return np.array(values, dtype=np.float64).reshape(n, 2)
+    except ValueError:
+        return None
 
 
 def read_tem(path: str | os.PathLike) -> Template:

@@ -135,12 +135,12 @@ class _Gaussian:
         if len(x) > 1500:  # plenty for a 3-d Gaussian; the same subsample every time
             x = x[np.linspace(0, len(x) - 1, 1500).astype(int)]
         x = x.astype(np.float64)
-        mu, cov = x.mean(axis=0), np.cov(x.T) + np.eye(3) * floor ** 2
+        ridge = np.eye(3) * floor ** 2
+        mu, cov = _moments(x, ridge)
         for _ in range(2):
             d = x - mu
-            m = np.einsum("ij,jk,ik->i", d, np.linalg.inv(cov), d)
-            inner = x[m <= np.quantile(m, keep)]
-            mu, cov = inner.mean(axis=0), np.cov(inner.T) + np.eye(3) * floor ** 2
+            m = ((d @ np.linalg.inv(cov)) * d).sum(axis=1)  # squared Mahalanobis distances
+            mu, cov = _moments(x[m <= _quantile(m, keep)], ridge)
         self.mu = mu
         self.cov = cov * inflate  # a trimmed fit understates the spread
         white = np.linalg.cholesky(np.linalg.inv(self.cov)).T  # |W (x - mu)|^2 = Mahalanobis^2
@@ -161,9 +161,30 @@ class _Gaussian:
         return np.float32(-0.5) * self.mahalanobis2(lab) - np.float32(0.5 * self.logdet)
 
 
+def _moments(x: np.ndarray, ridge: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Mean ``(3,)`` and unbiased covariance ``(3, 3)`` (plus ``ridge``) of ``x`` ``(n, 3)``: ``np.cov`` without
+    its generality, which costs more than the arithmetic at these sizes."""
+    mu = x.mean(axis=0)
+    d = x - mu
+    return mu, (d.T @ d) / (len(x) - 1) + ridge
+
+
+def _quantile(m: np.ndarray, q: float) -> float:
+    """``np.quantile(m, q)`` (linear interpolation) of a 1-d array, by partial sort."""
+    pos = (len(m) - 1) * q
+    lo = int(pos)
+    hi = min(lo + 1, len(m) - 1)
+    part = np.partition(m, (lo, hi))
+    return float(part[lo] + (part[hi] - part[lo]) * (pos - lo))
+
+
 def _fit(lab: np.ndarray, seed: np.ndarray, minimum: int = 40, **kw) -> _Gaussian | None:
-    x = lab[seed]
-    return _Gaussian(x, **kw) if len(x) >= minimum else None
+    idx = np.flatnonzero(seed)
+    if len(idx) < minimum:
+        return None
+    if len(idx) > 1500:  # the Gaussian's own subsample, taken before the pixels are gathered
+        idx = idx[np.linspace(0, len(idx) - 1, 1500).astype(int)]
+    return _Gaussian(lab.reshape(-1, 3)[idx], **kw)
 
 
 def _near(models, lab: np.ndarray, limit: float) -> np.ndarray:
