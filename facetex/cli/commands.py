@@ -68,6 +68,9 @@ def add_verb(sub, verb, name: str) -> argparse.ArgumentParser:
         else:
             p.add_argument("inputs", nargs="+", metavar=inputs.metavar.split()[-1] if " " not in inputs.metavar
                            else inputs.metavar, help=inputs.help)
+        if inputs.kind in ("faces", "images"):  # how inputs are found, not what the verb does with them
+            p.add_argument("-r", "--recursive", action="store_true",
+                           help="a folder's subfolders too (default: the folder's own images only)")
     if verb.output:
         metavar = {"image": "OUT.png", "folder": "DIR", "image or folder": "OUT"}.get(verb.output,
                                                                                     f"OUT{verb.output}")
@@ -191,11 +194,13 @@ def run_verb(verb, args) -> int:
         raw = getattr(args, "inputs", None)
         if raw is None:
             raw = [getattr(args, f"_input_{i}") for i in range(len(verb.inputs.names))]
+        out = getattr(args, "output", None)
+        found = dict(recursive=getattr(args, "recursive", False), skip=[out] if out else [])
         if verb.inputs.kind == "faces":
             # folders expanded; a face named twice is the verb's to judge (once with a warning, or counted)
-            inputs = expand_inputs(raw, with_template=True, warn=ctx.report, repeats="count")
+            inputs = expand_inputs(raw, with_template=True, warn=ctx.report, repeats="count", **found)
         elif verb.inputs.kind == "images":
-            inputs = expand_inputs(raw, warn=ctx.report)
+            inputs = expand_inputs(raw, warn=ctx.report, **found)
         else:
             inputs = []
         verb.run(inputs, getattr(args, "output", None), values, ctx)

@@ -155,15 +155,29 @@ def write_face(image_path: str | os.PathLike, face: Face) -> None:
 
 
 
-def folder_images(folder: Path, with_template: bool = False) -> list[Path]:
-    """The images in ``folder`` (sorted, hidden files left out; with a ``.tem`` beside them, if asked)."""
-    return sorted(q for q in Path(folder).iterdir() if q.suffix.lower() in IMAGE_SUFFIXES
-                  and not q.name.startswith(".") and (not with_template or tem_path_for(q).exists()))
+def folder_images(folder: Path, with_template: bool = False, recursive: bool = False,
+                  skip: Iterable[Path] = ()) -> list[Path]:
+    """The images in ``folder`` (sorted, hidden files left out; with a ``.tem`` beside them, if asked).
+
+    With ``recursive``, those of its subfolders too (each folder's after its parent's), leaving out hidden
+    folders, symbolic links to folders (they may lead back up) and the folders in ``skip`` (where the
+    command writes: its outputs are not its inputs)."""
+    folder = Path(folder)
+    found = sorted(q for q in folder.iterdir() if q.suffix.lower() in IMAGE_SUFFIXES and q.is_file()
+                   and not q.name.startswith(".") and (not with_template or tem_path_for(q).exists()))
+    if recursive:
+        skip = {Path(s).resolve() for s in skip}
+        for sub in sorted(q for q in folder.iterdir() if q.is_dir() and not q.name.startswith(".")
+                          and not q.is_symlink() and q.resolve() not in skip):
+            found += folder_images(sub, with_template, recursive=True, skip=skip)
+    return found
 
 
 def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = False,
-                  warn: Callable[[str], None] | None = None, repeats: str = "once") -> list[Path]:
-    """Paths as given, each folder replaced by its images (sorted; with a ``.tem`` beside, if asked).
+                  warn: Callable[[str], None] | None = None, repeats: str = "once",
+                  recursive: bool = False, skip: Iterable[Path] = ()) -> list[Path]:
+    """Paths as given, each folder replaced by its images (sorted; with a ``.tem`` beside, if asked; with
+    ``recursive``, its subfolders' too, except those in ``skip``: see :func:`folder_images`).
 
     A file named twice is kept once (``warn`` is told), or with ``repeats="count"`` as often as it is named
     (a WebMorph batch average weights a face so).
@@ -171,12 +185,13 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
     out, seen = [], set()
     for p in map(Path, paths):
         if p.is_dir():
-            found = folder_images(p, with_template)
+            found = folder_images(p, with_template, recursive, skip)
             if not found:
-                subs = [q for q in p.iterdir() if q.is_dir() and not q.name.startswith(".")]
+                subs = [q for q in p.iterdir() if q.is_dir() and not q.name.startswith(".") and not q.is_symlink()]
                 raise FacetexError("folder holds no " + ("delineated " if with_template else "") + "images" + (
-                    f" (its {len(subs)} subfolder{'s' * (len(subs) != 1)} are not searched: name them)" if subs
-                    else ""), p)
+                    f" (its {len(subs)} subfolder{'s' * (len(subs) != 1)} "
+                    f"{'are' if len(subs) != 1 else 'is'} not searched: name them, or pass --recursive)"
+                    if subs and not recursive else " (nor do its subfolders)" if subs else ""), p)
         else:
             found = [p]
         for q in found:
@@ -191,7 +206,7 @@ def expand_inputs(paths: Iterable[str | os.PathLike], with_template: bool = Fals
 
 
 def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, layout=None,
-               warn: Callable[[str], None] | None = None, repeats: str = "once"):
+               warn: Callable[[str], None] | None = None, repeats: str = "once", recursive: bool = False):
     """The :class:`~facetex.types.face.Face` of every input (templates read and checked, pixels on disk).
 
     With ``skip_bad`` every bad face is reported through ``warn`` and left
@@ -210,6 +225,8 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
         ``warn(line)``: where skipped faces are reported (default: the run's report, standard error).
     repeats : {"once", "count"}, optional
         A face named twice: used once with a warning (default), or each time it is named.
+    recursive : bool, optional
+        Also take the delineated images in a folder's subfolders (default: the folder's own only).
 
     Returns
     -------
@@ -227,7 +244,7 @@ def read_faces(paths: Iterable[str | os.PathLike], *, skip_bad: bool = False, la
     from facetex.io.faces import read_face
 
     warn = warn or _stderr
-    paths = expand_inputs(paths, with_template=True, warn=warn, repeats=repeats)
+    paths = expand_inputs(paths, with_template=True, warn=warn, repeats=repeats, recursive=recursive)
     faces, bad = [], []
     for p in paths:
         try:

@@ -43,6 +43,7 @@ from __future__ import annotations
 import csv
 import glob
 import os
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -51,7 +52,7 @@ from facetex.io.faces import IMAGE_SUFFIXES, folder_images
 from facetex.io.names import tem_path_for
 
 #: Step keys that are not verb parameters.
-STEP_KEYS = {"name", "verb", "inputs", "output", "rows", "table", "max_pixels", "workers"}
+STEP_KEYS = {"name", "verb", "inputs", "output", "rows", "table", "max_pixels", "workers", "recursive"}
 #: Row keys that name the item's face (table form).
 ROW_INPUT = ("subject", "input", "image", "face")
 #: Settings a step (or the [job] table) may give for its items' runs.
@@ -266,7 +267,7 @@ def _order(raw_steps, names, problems, base: Path) -> list[int]:
 
 
 def _resolve(value: str, base: Path, planned: dict, where: str, problems, *, face: bool, many: bool,
-             suffixes=IMAGE_SUFFIXES) -> list[Path]:
+             suffixes=IMAGE_SUFFIXES, recursive: bool = False, skip=()) -> list[Path]:
     """Files named by one input entry: a path, a glob, a folder, or ``@step`` (``@step/NAME``: one of them)."""
     if value.startswith("@"):
         ref, _, name = value[1:].partition("/")
@@ -280,24 +281,36 @@ def _resolve(value: str, base: Path, planned: dict, where: str, problems, *, fac
         elif not many and len(found) != 1:
             problems.add(where, f"{value} names {len(found)} files; this needs exactly one")
         return found
-    found = _literal(value, base, where, problems, face)
+    found = _literal(value, base, where, problems, face, recursive, skip)
     for q in found:
         problems.user_inputs |= {str(q.resolve()), str(tem_path_for(q).resolve())}
     return found
 
 
-def _literal(value: str, base: Path, where: str, problems, face: bool) -> list[Path]:
+def _through_link(path: Path, start: Path) -> bool:
+    """Whether ``path`` was reached through a folder link below ``start`` (as a recursive search is not)."""
+    return any(q.is_symlink() for q in path.parents if q != start and q.is_relative_to(start))
+
+
+def _literal(value: str, base: Path, where: str, problems, face: bool, recursive: bool = False,
+             skip=()) -> list[Path]:
     p = Path(value).expanduser()
     p = p if p.is_absolute() else base / p
-    if any(c in value for c in "*?["):
-        found = sorted(Path(q) for q in glob.glob(str(p)) if Path(q).suffix.lower() in IMAGE_SUFFIXES)
+    if any(c in value for c in "*?["):  # with recursive, ** matches any depth of folders
+        fixed = Path(re.split(r"[*?[]", str(p), maxsplit=1)[0]).parent  # the folder the pattern starts from
+        found = sorted(Path(q) for q in glob.glob(str(p), recursive=recursive)
+                       if Path(q).suffix.lower() in IMAGE_SUFFIXES and not _through_link(Path(q), fixed)
+                       and not any(Path(q).resolve().is_relative_to(Path(s).resolve()) for s in skip))
         if not found:
             problems.add(where, f"{value!r} matches no image")
         return found
     if p.is_dir():
-        found = folder_images(p, face)
+        found = folder_images(p, face, recursive, skip)
         if not found:
-            problems.add(where, f"folder {value!r} holds no {'delineated ' if face else ''}images")
+            subs = any(q.is_dir() and not q.name.startswith(".") for q in p.iterdir())
+            problems.add(where, f"folder {value!r} holds no {'delineated ' if face else ''}images" + (
+                " (its subfolders are not searched: name them, or set recursive = true)" if subs and not recursive
+                else ""))
         return found
     if not p.exists():
         problems.add(where, f"{value!r} not found")
@@ -422,6 +435,10 @@ def _expand(raw: dict, name: str, verb, base: Path, root: Path, planned: dict, p
         if key not in ("name", "verb", "output", "rows", "table"):
             after |= _refs(v)
     face_inputs = verb.inputs.kind == "faces"
+    recursive = raw.get("recursive", False)
+    if not isinstance(recursive, bool):
+        problems.add(where, f"recursive must be true or false, not {recursive!r}")
+        recursive = False
     if verb.job_name == "delineate":  # a job's delineations are faces later steps use: the photograph copied beside
         options = dict(options, copy_image=True, overwrite=True)
     if rows is not None:  # the table form: every row is an item
@@ -437,7 +454,8 @@ def _expand(raw: dict, name: str, verb, base: Path, root: Path, planned: dict, p
             row_opts = {**options, **{k: v for k, v in row.items() if k not in ROW_INPUT and k != "output"}}
             for v in row.values():
                 after |= _refs(v)
-            found = _resolve(str(subject), base, planned, row_where, problems, face=face_inputs, many=False)
+            found = _resolve(str(subject), base, planned, row_where, problems, face=face_inputs, many=False,
+                             recursive=recursive, skip=[root])
             dest = Path(str(row["output"])) if "output" in row else None
             target = (out / dest if not dest.is_absolute() else dest) if dest is not None else None
             for f in found:
@@ -457,7 +475,8 @@ def _expand(raw: dict, name: str, verb, base: Path, root: Path, planned: dict, p
             return Step(name, verb, [], [], after)
         files = []
         for v in inputs if need else []:
-            files += _resolve(str(v), base, planned, where, problems, face=face_inputs, many=True)
+            files += _resolve(str(v), base, planned, where, problems, face=face_inputs, many=True,
+                              recursive=recursive, skip=[root])
         fanout = verb.fanout
         if verb.together is not None:  # align without targets: the set is aligned together, one item
             scratch = type(problems)()
