@@ -45,6 +45,7 @@ _API = {
     "model_build": "facetex.stats.model", "model_project": "facetex.stats.model",
     "model_direction": "facetex.stats.model", "model_render": "facetex.stats.model",
     "model_modes": "facetex.stats.model", "model_sample": "facetex.stats.model",
+    "model_compare": "facetex.stats.compare",
     # types, files and the run
     "Face": "facetex.types.face", "Template": "facetex.types.template", "Line": "facetex.types.template",
     "Layout": "facetex.types.layout", "load_layout": "facetex.types.layout",

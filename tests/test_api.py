@@ -63,7 +63,9 @@ def test_every_verb_is_in_the_python_api_under_the_commands_name():
 _FILES = {"delineate": {"copy_image", "overwrite", "show", "flag"}, "continuum": {"gif", "duration"},
           "loop": {"gif", "duration"},
           # a file named twice counts twice (WebMorph's weighting); in Python, a face listed twice does
-          "average": {"repeats"}}
+          "average": {"repeats"},
+          # the covariates may come from a table of the study's own, read for the model's members
+          "model compare": {"covariates", "id_column"}}
 
 
 def _imported(code: str) -> set[str]:

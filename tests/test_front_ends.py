@@ -11,6 +11,7 @@ is known by its typed values.
 
 from __future__ import annotations
 
+import csv as csv_module
 import hashlib
 import shutil
 import struct
@@ -158,6 +159,8 @@ CASES = {
     "model direction": (["{o}/model.npz", "--covariate", "age", "--repeats", "2"],
                         {"model": "{d}/model.npz", "covariate": "age", "repeats": 2, "output": "model.npz"},
                         lambda d, o: _direction(o / "model.npz")),
+    "model compare": (["{d}/model.npz", "--covariate", "age", "--permutations", "50", "-o", "{o}/effects"],
+                      {"model": "{d}/model.npz", "covariate": "age", "permutations": 50, "output": "effects"}, None),
     "model render": (["{d}/model.npz", "--shape-pc", "1=2", "-o", "{o}/r.png"],
                      {"model": "{d}/model.npz", "shape_pc": ["1=2"], "output": "r.png"},
                      lambda d, o: _write(o, "r.png", ft.model_render(ft.FaceModel.load(d / "model.npz"),
@@ -240,6 +243,14 @@ def test_the_command_line_a_job_and_python_give_the_same_files(case, inputs, tmp
     assert got_cli == got_job, case
     if case == "eval-asm":  # a report, not a file: the same lines
         assert cli_out.strip() and cli_out.strip() == job_out.strip()
+    if case == "model compare":  # a table of the library's numbers, and figures of them
+        rows = list(csv_module.DictReader(open(cli / "effects" / "effects.csv")))
+        want = ft.model_compare(ft.FaceModel.load(d / "model.npz"), "age", permutations=50).rows()
+        assert [(r["part"], r["feature"]) for r in rows] == [(w["part"], w["feature"]) for w in want]
+        for key in ("effect", "p", "q", "p_fwe"):
+            np.testing.assert_allclose([float(r[key]) for r in rows], [w[key] for w in want], rtol=1e-5,
+                                       atol=1e-9)
+        return
     if python is None:  # the verb formats a table of the library's numbers: compare the numbers
         _compare_project(cli / "scores.csv", d)
         return

@@ -291,3 +291,54 @@ def test_a_face_far_outside_the_model_is_refused_with_the_reason(half_model, tmp
         model.transform(negative, "face_age", 10.0)
     assert model.transform(negative, "face_age", 10.0, allow_outside=True).size == s.size
     model.check_subject(s)  # a face of the model's own population passes
+
+
+@pytest.mark.data
+def test_model_compare_finds_where_age_lives_and_nothing_in_a_shuffled_age(half_model, tmp_path):
+    """On London (half the set) with ages: texture effects with q < 0.05, positive (older faces: more fine
+    detail) and at the fine levels; with the ages shuffled among the faces no effect reaches q < 0.05, and
+    the components (uncorrelated by construction) reach p < 0.05 about as often as chance allows."""
+    import copy
+
+    from facetex.stats.compare import model_compare
+
+    model, _ = half_model
+    result = model_compare(model, "face_age", permutations=1000, seed=0)
+    k = result.family("texture")
+    found = [r for r in result.rows() if r["part"] == "texture" and r["q"] < 0.05]
+    assert len(found) >= 20
+    assert np.mean([r["effect"] > 0 for r in found]) > 0.9
+    assert np.mean([r["level"] <= 1 for r in found]) > 0.6  # the wrinkles' and pores' scales
+    assert (result.p_fwe[k] < 0.05).any()
+    shuffled = copy.copy(model)
+    ages = model.covariates["face_age"]
+    shuffled.covariates = dict(model.covariates, face_age=np.random.default_rng(1).permutation(ages))
+    null = model_compare(shuffled, "face_age", permutations=1000, seed=0)
+    assert all((q >= 0.05).all() for q in null.q)
+    comp = np.concatenate([p for f, p in zip(null.families, null.p) if f.part.endswith("component")])
+    m = len(comp)
+    lo, hi = 0.05 * m - 2.6 * np.sqrt(m * 0.05 * 0.95), 0.05 * m + 2.6 * np.sqrt(m * 0.05 * 0.95)  # 99 %
+    assert lo <= (comp < 0.05).sum() <= hi
+
+
+@pytest.mark.data
+def test_model_compare_writes_its_table_and_figures(half_model, tmp_path):
+    from facetex.io.images import read_image
+
+    model, _ = half_model
+    path = tmp_path / "half.npz"
+    model.save(path)
+    out = tmp_path / "age"
+    assert main(["model", "compare", str(path), "--covariate", "face_gender", "--adjust", "face_age",
+                 "--permutations", "200", "-o", str(out), "-q"]) == 0
+    rows = list(csv.DictReader(open(out / "effects.csv")))
+    assert {"part", "feature", "effect", "p", "q", "p_fwe", "level", "orientation", "cell_row", "point",
+            "component"} <= set(rows[0])
+    parts = {r["part"] for r in rows}
+    assert {"shape", "colour", "texture", "texture band", "texture component"} <= parts
+    assert all(0 < float(r["p"]) <= 1 and float(r["q"]) >= float(r["p"]) - 1e-12 for r in rows)
+    for name in ("texture_effects", "shape_effects", "scale_profile"):
+        img = read_image(out / f"{name}.png")
+        assert img.shape[0] > 100 and float(img.std()) > 0.02  # a picture, not a blank
+    assert main(["model", "compare", str(path), "--covariate", "height", "-o", str(tmp_path / "x"), "-q"]) == 1
+    assert not (tmp_path / "x").exists()

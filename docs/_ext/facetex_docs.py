@@ -68,7 +68,7 @@ SECTIONS = (
     ("Geometry", ("warp", "Mesh", "procrustes", "mean_shape", "similarity_fit")),
     ("Delineation", ("delineate", "train_asm", "eval_asm")),
     ("The statistical face model", ("FaceModel", "PCAModel", "model_build", "model_project", "model_direction",
-                                    "model_render", "model_modes", "model_sample")),
+                                    "model_render", "model_modes", "model_sample", "model_compare")),
     ("The run", ("Context", "Settings", "FacetexError")),
 )
 

@@ -248,3 +248,88 @@ SAMPLE = declare(Verb(
     examples=("facetex model sample london.npz -n 20 --seed 1 -o samples/",),
     description="render N faces whose scores are drawn from the model's normal distribution (each component "
                 "independent, clamped to +-3 SD)"))
+
+
+# --------------------------------------------------------------------------- model compare
+
+COMPARE_FIGURES = ("texture_effects", "shape_effects", "scale_profile")
+EFFECT_COLUMNS = ("part", "feature", "effect", "p", "q", "p_fwe", "level", "orientation", "cell_row", "cell_col",
+                  "channel", "point", "component")
+
+
+def _compare_outputs(inputs, output, values):
+    return [Path(output) / "effects.csv"] + [Path(output) / f"{n}.png" for n in COMPARE_FIGURES]
+
+
+def _run_compare(inputs, output, values, ctx) -> Result:
+    import numpy as np
+
+    from facetex.core.files import atomic_write_bytes, make_folder
+    from facetex.io.images import write_image
+    from facetex.stats.compare import effect_figures, model_compare
+    from facetex.stats.model import read_covariates
+
+    model = load_face_model(values["model"], ctx)
+    if values["covariates"]:  # a table of the study's own, for the model's members
+        table, levels, _ = read_covariates(values["covariates"], model.names, values["id_column"])
+        import copy
+
+        model = copy.copy(model)
+        model.covariates = dict(model.covariates, **table)
+        model.levels = dict(model.levels, **levels)
+    result = model_compare(model, values["covariate"], adjust=values["adjust"] or (),
+                           permutations=values["permutations"], seed=values["seed"], below=values["below"],
+                           above=values["above"], quantile=values["quantile"])
+    out = Path(output)
+    make_folder(out)
+    import csv
+    import io
+
+    buf = io.StringIO()
+    writer = csv.writer(buf, lineterminator="\n")
+    writer.writerow(EFFECT_COLUMNS)
+    for row in result.rows():
+        writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in (row.get(c, "") for c in EFFECT_COLUMNS)])
+    atomic_write_bytes(out / "effects.csv", buf.getvalue().encode())
+    figures = effect_figures(result, model)
+    for name in COMPARE_FIGURES:
+        if name in figures:
+            write_image(out / f"{name}.png", figures[name])
+    levels = model.levels.get(values["covariate"])
+    what = f"{levels[1]} minus {levels[0]}" if levels and result.kind == "difference" else result.kind
+    ctx.say(f"{values['covariate']} ({what}; {result.n} faces, {result.permutations} permutations"
+             + (f", adjusted for {', '.join(result.adjusted)}" if result.adjusted else "") + "):")
+    for k, fam in enumerate(result.families):
+        found, strict = int(np.sum(result.q[k] < 0.05)), int(np.sum(result.p_fwe[k] < 0.05))
+        ctx.say(f"  {fam.part:18s} {len(fam.labels):5d} features, {found:5d} with q < 0.05, "
+                f"{strict:5d} family-wise p < 0.05")
+    ctx.say(f"wrote {out / 'effects.csv'} and {len(figures)} figures")
+    return Result([out / "effects.csv"] + [out / f"{n}.png" for n in COMPARE_FIGURES if n in figures])
+
+
+COMPARE = declare(Verb(
+    "model compare", "where and at which scale the model's faces differ with a covariate, with permutation "
+    "statistics", "all", Inputs("none", minimum=0, maximum=0, metavar=""),
+    (MODEL, Param("covariate", text(False), help="the covariate: a column of the model's covariates, or of "
+                  "--covariates"),
+     Param("covariates", optional(path()), None, "a table of covariates for the model's faces (default: those the "
+           "model was built with)", role="file", metavar="CSV"),
+     Param("id_column", text(False), "face_id", "the CSV column naming the faces (default face_id)"),
+     Param("adjust", names(), None, "covariates to adjust for (Freedman-Lane permutation; comma-separated)",
+           metavar="NAMES"),
+     Param("permutations", whole(1, 1_000_000), 1000, "permutations of the covariate (default 1000)", metavar="N"),
+     Param("seed", whole(0), 0, "seed of the permutations (default 0)", metavar="N"),
+     Param("below", optional(number()), None, "two groups of a numeric covariate: at or below this ...",
+           metavar="X"),
+     Param("above", optional(number()), None, "... against at or above this", metavar="Y"),
+     Param("quantile", optional(number(0.0001, 0.5)), None, "two groups: the lowest and the highest Q of the faces",
+           metavar="Q"),
+     *common("max_pixels")),
+    _run_compare, _compare_outputs, output="folder",
+    examples=("facetex model compare london.npz --covariate face_age -o age_effects/",
+              "facetex model compare london.npz --covariate face_age --adjust face_gender -o age_effects/",
+              "facetex model compare london.npz --covariate face_age --below 22 --above 35 -o young_old/"),
+    description="effects per feature (shape points, colour cells in Lab, texture subbands per cell and over the "
+                "face, every component): the correlation with a numeric covariate, the standardised mean "
+                "difference between two levels; p by permutation, q (false discovery rate) and family-wise p "
+                "(maximum statistic) per family. Writes DIR/effects.csv and its figures."))
