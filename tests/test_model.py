@@ -342,3 +342,27 @@ def test_model_compare_writes_its_table_and_figures(half_model, tmp_path):
         assert img.shape[0] > 100 and float(img.std()) > 0.02  # a picture, not a blank
     assert main(["model", "compare", str(path), "--covariate", "height", "-o", str(tmp_path / "x"), "-q"]) == 1
     assert not (tmp_path / "x").exists()
+
+
+@pytest.mark.data
+def test_model_compare_sets_the_prototypes_difference_against_the_members(half_model, london_ages, tmp_path):
+    """Prototypes of the other half's young and older faces (8 each) differ in texture where the model's
+    members differ with age (positive agreement), and swapped they disagree. (Their colour and shape agree
+    less with groups this small: 0.1-0.2 here, 0.7-0.8 for prototypes of all the set's young and older.)"""
+    from facetex.io.faces import read_face
+    from facetex.stats.compare import model_compare
+    from facetex.synthesis.prototype import average
+
+    model, others = half_model
+    young = [read_face(p) for p in others if london_ages.get(p.stem.split("_")[0], 30) <= 22][:8]
+    old = [read_face(p) for p in others if london_ages.get(p.stem.split("_")[0], 0) >= 35][:8]
+    y, o = average(young, texture=True), average(old, texture=True)
+    result = model_compare(model, "face_age", permutations=200, source=y, destination=o)
+    for part in ("texture", "texture band"):
+        assert result.agreement[result.family(part)] > 0.3, (part, result.agreement)
+    swapped = model_compare(model, "face_age", permutations=200, source=o, destination=y)
+    assert swapped.agreement[swapped.family("texture")] == pytest.approx(-result.agreement[result.family("texture")])
+    rows = result.rows()
+    assert all("prototypes" in r for r in rows)
+    with pytest.raises(Exception, match="both prototypes"):
+        model_compare(model, "face_age", permutations=10, source=y)

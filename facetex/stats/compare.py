@@ -58,15 +58,23 @@ class Comparison:
     q: list[np.ndarray] = field(default_factory=list)
     p_fwe: list[np.ndarray] = field(default_factory=list)
     displacement: np.ndarray | None = None  # (n_points, 2), frame pixels
+    #: With two prototypes (:func:`model_compare`'s ``source`` and ``destination``): per family, the
+    #: destination's features minus the source's (a point: the length of its move), and the agreement of
+    #: that difference with the members' effects (Pearson r over the family's features).
+    prototype_difference: list[np.ndarray] | None = None
+    agreement: list[float] | None = None
+    prototype_moves: np.ndarray | None = None  # (n_points, 2), frame pixels
 
     def rows(self) -> list[dict]:
         """``part, feature, effect, p, q, p_fwe`` and the feature's location, per feature."""
         out = []
         for k, fam in enumerate(self.families):
             for i, (label, where) in enumerate(zip(fam.labels, fam.where)):
-                out.append({"part": fam.part, "feature": label, "effect": float(self.effect[k][i]),
-                            "p": float(self.p[k][i]), "q": float(self.q[k][i]), "p_fwe": float(self.p_fwe[k][i]),
-                            **where})
+                row = {"part": fam.part, "feature": label, "effect": float(self.effect[k][i]),
+                       "p": float(self.p[k][i]), "q": float(self.q[k][i]), "p_fwe": float(self.p_fwe[k][i]), **where}
+                if self.prototype_difference is not None:
+                    row["prototypes"] = float(self.prototype_difference[k][i])
+                out.append(row)
         return out
 
     def family(self, part: str) -> int:
@@ -218,7 +226,7 @@ def groups_of(values: np.ndarray, *, below: float | None = None, above: float | 
 
 def model_compare(model, covariate: str, *, adjust: Sequence[str] = (), permutations: int = 1000, seed: int = 0,
             below: float | None = None, above: float | None = None, quantile: float | None = None,
-            parts: Sequence[str] | None = None) -> Comparison:
+            parts: Sequence[str] | None = None, source=None, destination=None) -> Comparison:
     """How the members of ``model`` differ with ``covariate`` (see the module notes).
 
     Parameters
@@ -234,6 +242,11 @@ def model_compare(model, covariate: str, *, adjust: Sequence[str] = (), permutat
         Compare two groups of a numeric covariate (see :func:`groups_of`).
     parts : sequence of str, optional
         The model's parts to test (default all).
+    source, destination : Face, optional
+        Two prototypes (say young and old, as a transform takes them): their difference, destination minus
+        source, is measured on the same features (each carried into the model's frame as a member is) and
+        compared with the members' effects, so a study can show that its stimuli differ where the population
+        does.
 
     Returns
     -------
@@ -298,7 +311,38 @@ def model_compare(model, covariate: str, *, adjust: Sequence[str] = (), permutat
         out.p_fwe.append(p_fwe)
         if fam.part == "shape":
             out.displacement = _displacement(X, yk, Z, two)
+    if (source is None) != (destination is None):
+        raise FacetexError("the prototypes' side needs both prototypes (source and destination)",
+                           param="source" if source is None else "destination")
+    if source is not None:
+        _with_prototypes(out, model, (source, destination))
     return out
+
+
+def _with_prototypes(out: Comparison, model, pair) -> None:
+    """Fill ``out``'s prototype difference and agreement (see :class:`Comparison`)."""
+    frame = model.frame
+    feats = [frame.features(face) for face in pair]
+    diffs, agreement = [], []
+    for k, fam in enumerate(out.families):
+        base = fam.part.removesuffix(" component")
+        if fam.part.endswith(" component"):
+            pca = model.parts[base]
+            w = [pca.to_sd(pca.project(f[base])[None])[0] for f in feats]
+            d = w[1] - w[0]
+        elif fam.part == "texture band":
+            m = int(frame._texture_cells.sum())
+            d = (feats[1]["texture"] - feats[0]["texture"]).reshape(-1, m).mean(axis=1)
+        else:
+            d = feats[1][base] - feats[0][base]
+        if fam.groups is not None:
+            out.prototype_moves = d.reshape(-1, 2)
+            d = np.linalg.norm(out.prototype_moves, axis=1)
+        diffs.append(d)
+        e = out.effect[k]
+        ok = np.std(d) > 0 and np.std(e) > 0 and len(d) > 2
+        agreement.append(float(np.corrcoef(d, e)[0, 1]) if ok else float("nan"))
+    out.prototype_difference, out.agreement = diffs, agreement
 
 
 def _as_difference(r: np.ndarray, y: np.ndarray, Z: np.ndarray | None) -> np.ndarray:
@@ -362,6 +406,18 @@ def effect_figures(result: Comparison, model, tile_height: int = 320) -> dict[st
         out["scale_profile"] = bar_chart([f"level {lv}" for lv in levels], series,
                                          title=f"{result.covariate}: whole-face texture effect by scale",
                                          ylabel="correlation" if result.kind == "correlation" else "d")
+    if "texture" in parts and model.mean_sigmas is not None and result.prototype_difference is not None:
+        k = result.family("texture")
+        diff = result.prototype_difference[k]
+        fields = frame.texture_fields(diff, [(a.shape, b.shape) for a, b in model.mean_sigmas])
+        limit = float(np.abs(diff).max(initial=0.0))
+        tiles, captions = [], []
+        for level, pair in enumerate(fields):
+            for orient, f in zip("xy", pair):
+                f = cv2.resize(f.astype(np.float32), (w, h), interpolation=cv2.INTER_LINEAR)
+                tiles.append(effect_overlay(base, f * frame._face_alpha, limit))
+                captions.append(f"level {level} {orient}")
+        out["prototype_texture"] = contact_sheet(tiles, captions, columns=2, tile_height=tile_height)
     if "shape" in parts and result.displacement is not None:
         k = result.family("shape")
         out["shape_effects"] = displacement_arrows(base, frame.shape, result.displacement, result.p_fwe[k] < 0.05)

@@ -14,7 +14,7 @@ from pathlib import Path
 from facetex.core.errors import FacetexError
 from facetex.io.names import tem_path_for
 from facetex.types.options import PARTS
-from facetex.verbs.files import Result, faces
+from facetex.verbs.files import Result, face, faces
 from facetex.verbs.prototypes import load_face_model
 from facetex.verbs.registry import (Inputs, Param, Verb, common, declare, names, number, optional, path, switch,
                                     text, whole)
@@ -232,8 +232,8 @@ def _run_sample(inputs, output, values, ctx) -> Result:
 
     model = load_face_model(values["model"], ctx)
     folder = make_folder(output)
-    for k, face in enumerate(model_sample(model, values["n"], seed=values["seed"])):
-        write_face(folder / f"sample_{k + 1:04d}.png", face)
+    for k, sampled in enumerate(model_sample(model, values["n"], seed=values["seed"])):
+        write_face(folder / f"sample_{k + 1:04d}.png", sampled)
     ctx.say(f"wrote {values['n']} sampled faces to {folder} (seed {values['seed']})")
     return Result(_sample_outputs(inputs, output, values))
 
@@ -252,13 +252,17 @@ SAMPLE = declare(Verb(
 
 # --------------------------------------------------------------------------- model compare
 
-COMPARE_FIGURES = ("texture_effects", "shape_effects", "scale_profile")
+COMPARE_FIGURES = ("texture_effects", "shape_effects", "scale_profile", "prototype_texture")
 EFFECT_COLUMNS = ("part", "feature", "effect", "p", "q", "p_fwe", "level", "orientation", "cell_row", "cell_col",
                   "channel", "point", "component")
 
 
+def _compare_figures(values) -> tuple[str, ...]:
+    return COMPARE_FIGURES if values["source"] is not None else COMPARE_FIGURES[:-1]
+
+
 def _compare_outputs(inputs, output, values):
-    return [Path(output) / "effects.csv"] + [Path(output) / f"{n}.png" for n in COMPARE_FIGURES]
+    return [Path(output) / "effects.csv"] + [Path(output) / f"{n}.png" for n in _compare_figures(values)]
 
 
 def _run_compare(inputs, output, values, ctx) -> Result:
@@ -277,9 +281,10 @@ def _run_compare(inputs, output, values, ctx) -> Result:
         model = copy.copy(model)
         model.covariates = dict(model.covariates, **table)
         model.levels = dict(model.levels, **levels)
+    protos = {k: face(values[k], values) if values[k] is not None else None for k in ("source", "destination")}
     result = model_compare(model, values["covariate"], adjust=values["adjust"] or (),
                            permutations=values["permutations"], seed=values["seed"], below=values["below"],
-                           above=values["above"], quantile=values["quantile"])
+                           above=values["above"], quantile=values["quantile"], **protos)
     out = Path(output)
     make_folder(out)
     import csv
@@ -287,12 +292,13 @@ def _run_compare(inputs, output, values, ctx) -> Result:
 
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(EFFECT_COLUMNS)
+    columns = EFFECT_COLUMNS + (("prototypes",) if result.prototype_difference is not None else ())
+    writer.writerow(columns)
     for row in result.rows():
-        writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in (row.get(c, "") for c in EFFECT_COLUMNS)])
+        writer.writerow([f"{v:.6g}" if isinstance(v, float) else v for v in (row.get(c, "") for c in columns)])
     atomic_write_bytes(out / "effects.csv", buf.getvalue().encode())
     figures = effect_figures(result, model)
-    for name in COMPARE_FIGURES:
+    for name in _compare_figures(values):
         if name in figures:
             write_image(out / f"{name}.png", figures[name])
     levels = model.levels.get(values["covariate"])
@@ -302,9 +308,10 @@ def _run_compare(inputs, output, values, ctx) -> Result:
     for k, fam in enumerate(result.families):
         found, strict = int(np.sum(result.q[k] < 0.05)), int(np.sum(result.p_fwe[k] < 0.05))
         ctx.say(f"  {fam.part:18s} {len(fam.labels):5d} features, {found:5d} with q < 0.05, "
-                f"{strict:5d} family-wise p < 0.05")
+                f"{strict:5d} family-wise p < 0.05" + (f"; the prototypes' difference agrees r = "
+                                                       f"{result.agreement[k]:+.2f}" if result.agreement else ""))
     ctx.say(f"wrote {out / 'effects.csv'} and {len(figures)} figures")
-    return Result([out / "effects.csv"] + [out / f"{n}.png" for n in COMPARE_FIGURES if n in figures])
+    return Result([out / "effects.csv"] + [out / f"{n}.png" for n in _compare_figures(values) if n in figures])
 
 
 COMPARE = declare(Verb(
@@ -324,11 +331,17 @@ COMPARE = declare(Verb(
      Param("above", optional(number()), None, "... against at or above this", metavar="Y"),
      Param("quantile", optional(number(0.0001, 0.5)), None, "two groups: the lowest and the highest Q of the faces",
            metavar="Q"),
+     Param("source", optional(path()), None, "the prototypes' side: a source prototype (say young.png) ...",
+           role="face", flags=("--from",), metavar="SRC", aliases=("from",)),
+     Param("destination", optional(path()), None, "... and a destination (old.png): their difference is measured on "
+           "the same features and set against the members' effects", role="face", flags=("--to",), metavar="DST",
+           aliases=("to",)),
      *common("max_pixels")),
     _run_compare, _compare_outputs, output="folder",
     examples=("facetex model compare london.npz --covariate face_age -o age_effects/",
               "facetex model compare london.npz --covariate face_age --adjust face_gender -o age_effects/",
-              "facetex model compare london.npz --covariate face_age --below 22 --above 35 -o young_old/"),
+              "facetex model compare london.npz --covariate face_age --below 22 --above 35 -o young_old/",
+              "facetex model compare london.npz --covariate face_age --from young.png --to old.png -o age_effects/"),
     description="effects per feature (shape points, colour cells in Lab, texture subbands per cell and over the "
                 "face, every component): the correlation with a numeric covariate, the standardised mean "
                 "difference between two levels; p by permutation, q (false discovery rate) and family-wise p "
