@@ -145,9 +145,13 @@ def main() -> None:
         if lives:
             n = sum(r[1] for r in lives)
             fine = sum(r[1] for r in lives if r[0] <= 1)
+            tex = [r for r in age if r["part"] == "texture" and float(r["q"]) < 0.05]
+            positive = np.mean([float(r["effect"]) > 0 for r in tex])
+            thirds = [sum(float(r[3 + k]) * r[1] for r in lives) / n for k in range(3)]
             report.text(f"Of the {n} texture cells that differ with age (q < 0.05), {fine} are at the two finest "
-                        "levels; the maps below show them on the cheeks, around the mouth and at the eyes, "
-                        "brighter (more detail) in older faces.")
+                        f"levels and {100 * positive:.0f} % have more detail in older faces; {thirds[1]:.0f} % lie "
+                        f"in the middle third of the face (eyes to nose: the cheeks) and {thirds[2]:.0f} % in the "
+                        f"lower third (mouth and jaw), {thirds[0]:.0f} % in the upper (forehead).")
             report.text()
         report.text("## Sex (male minus female, standardised, adjusted for age)")
         report.text()
