@@ -125,3 +125,24 @@ def test_bad_requests_are_one_line_errors():
     model.covariates["few"] = np.array([0.0, 1, 1] + [np.nan] * 9)
     with pytest.raises(FacetexError, match="at least 6"):
         model_compare(model, "few")
+
+
+def test_a_reader_that_stops_early_is_not_an_error(tmp_path):
+    """``facetex model compare ... | head -1``: the summary's later lines meet a closed pipe; the command
+    ends quietly (141, as a shell reports SIGPIPE), with its files written and nothing on stderr."""
+    import subprocess
+    import sys
+
+    import facetex as ft
+    import training_templates
+
+    faces = [ft.resize(f, 0.25) for f in ft.read_faces([training_templates.path("demo")])]
+    faces += [ft.mirror(f) for f in faces]
+    ft.model_build(faces, covariates={"age": [40, 41, 20, 21] * 2}).save(tmp_path / "m.npz")
+    proc = subprocess.Popen([sys.executable, "-m", "facetex", "model", "compare", str(tmp_path / "m.npz"),
+                             "--covariate", "age", "--permutations", "20", "-o", str(tmp_path / "out")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    proc.stdout.close()  # before the command prints anything
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 141 and err == "", err
+    assert (tmp_path / "out" / "effects.csv").exists()

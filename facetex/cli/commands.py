@@ -339,6 +339,11 @@ def main(argv: list[str] | None = None) -> int:
     except FacetexError as exc:
         print(f"facetex: error: {render(exc, verb)}", file=sys.stderr)
         return 1
+    except BrokenPipeError:  # the reader stopped (| head): what it did not read is nobody's error
+        import os
+
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no second error at exit's flush
+        return 141
     except OSError as exc:  # the last line of defence: any file-system error is one line, never a traceback
         where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
         print(f"facetex: error: {where}{exc.strerror or exc}", file=sys.stderr)

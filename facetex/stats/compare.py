@@ -64,6 +64,7 @@ class Comparison:
     prototype_difference: list[np.ndarray] | None = None
     agreement: list[float] | None = None
     prototype_moves: np.ndarray | None = None  # (n_points, 2), frame pixels
+    contrast: str = ""  # what a positive effect means: "correlation", "male minus female", "35 and over minus..."
 
     def rows(self) -> list[dict]:
         """``part, feature, effect, p, q, p_fwe`` and the feature's location, per feature."""
@@ -274,6 +275,14 @@ def model_compare(model, covariate: str, *, adjust: Sequence[str] = (), permutat
     split = below is not None or above is not None or quantile is not None
     if split:
         y = groups_of(y, below=below, above=above, quantile=quantile)
+        ok_values = np.asarray(model.covariates[covariate], np.float64)
+        lo, hi = np.nanmax(ok_values[y == 0]), np.nanmin(ok_values[y == 1])
+        contrast = f"{hi:g} and over minus {lo:g} and under"
+    elif covariate in model.levels:
+        first, second = model.levels[covariate]
+        contrast = f"{second} minus {first}"
+    else:
+        contrast = "correlation"
     nuisance = []
     for name in adjust:
         if name not in model.covariates:
@@ -298,7 +307,7 @@ def model_compare(model, covariate: str, *, adjust: Sequence[str] = (), permutat
     yk = y[ok]
     fams = model_features(model, parts)
     out = Comparison(covariate, "difference" if two else "correlation", int(ok.sum()), int(permutations),
-                     tuple(adjust), fams)
+                     tuple(adjust), fams, contrast=contrast if two else "correlation")
     for fam in fams:
         X = fam.values[ok]
         r, p, p_fwe = permutation_test(X, yk, nuisance=Z, groups=fam.groups, permutations=permutations, seed=seed)

@@ -301,9 +301,7 @@ def _run_compare(inputs, output, values, ctx) -> Result:
     for name in _compare_figures(values):
         if name in figures:
             write_image(out / f"{name}.png", figures[name])
-    levels = model.levels.get(values["covariate"])
-    what = f"{levels[1]} minus {levels[0]}" if levels and result.kind == "difference" else result.kind
-    ctx.say(f"{values['covariate']} ({what}; {result.n} faces, {result.permutations} permutations"
+    ctx.say(f"{values['covariate']} ({result.contrast}; {result.n} faces, {result.permutations} permutations"
              + (f", adjusted for {', '.join(result.adjusted)}" if result.adjusted else "") + "):")
     for k, fam in enumerate(result.families):
         found, strict = int(np.sum(result.q[k] < 0.05)), int(np.sum(result.p_fwe[k] < 0.05))
