@@ -293,3 +293,51 @@ def test_editor_screenshot(tmp_path, browser):
     finally:
         s.shutdown()
         s.server_close()
+
+
+# --------------------------------------------------------------------------- delineate's per-point scores
+
+def _scored(faces, unsure=(12, 40)):
+    """A delineation.csv beside the faces, as delineate writes it, with two unsure points on 001_03."""
+    scores = ["0.010"] * 189
+    for i in unsure:
+        scores[i] = "0.120"
+    (faces / "delineation.csv").write_text(
+        "image,face,template,expected_nme,flagged,worst_points,point_scores\n"
+        f"001_03.jpg,1,001_03.tem,0.0500,,12;40,{';'.join(scores)}\n")
+    future = time.time() + 5  # the table written after the templates, as delineate does
+    os.utime(faces / "delineation.csv", (future, future))
+
+
+def test_the_editor_is_given_delineates_point_scores_until_the_template_changes(faces):
+    _scored(faces)
+    s = serve([faces], open_browser=False)
+    try:
+        got = json.loads(_get(s, "/api/face/0")[1])
+        assert got["name"] == "001_03.jpg" and len(got["point_scores"]) == 189
+        assert [i for i, v in enumerate(got["point_scores"]) if v > 0.05] == [12, 40]
+        assert json.loads(_get(s, "/api/face/1")[1])["point_scores"] is None  # not in the table
+    finally:
+        s.shutdown()
+        s.server_close()
+    later = time.time() + 60  # the template edited after delineate scored it: its scores no longer apply
+    os.utime(faces / "001_03.tem", (later, later))
+    s = serve([faces], open_browser=False)
+    try:
+        assert json.loads(_get(s, "/api/face/0")[1])["point_scores"] is None
+    finally:
+        s.shutdown()
+        s.server_close()
+
+
+def test_unsure_points_stand_out_in_the_browser(faces, browser):
+    _scored(faces)
+    s = serve([faces], open_browser=False)
+    try:
+        _open(browser, s)
+        colours = browser.execute_script("return editor.points.map((p, i) => editor.pointColour(i))")
+        assert {i for i, c in enumerate(colours) if c != colours[0]} == {12, 40}
+        _wait_status(browser, "2 unsure")
+    finally:
+        s.shutdown()
+        s.server_close()

@@ -58,6 +58,7 @@ class EditFace:
     root: Path
     flag: float | None = None
     saved: int = 0
+    point_scores: list[float] | None = None  # delineate's per-point uncertainty (inter-pupil distances)
 
 
 #: The names this server answers to (with its port): it listens on 127.0.0.1 only.
@@ -96,25 +97,38 @@ def collect_faces(inputs, warn=None) -> list[EditFace]:
             key = str(img.resolve())
             if key not in seen:
                 seen.add(key)
-                faces.append(EditFace(img, tem, root, flags.get(img.name)))
+                flag, scores = flags.get(img.name, (None, None))
+                if scores is not None and tem.stat().st_mtime > (root / "delineation.csv").stat().st_mtime + 1:
+                    scores = None  # the template was edited since delineate scored its points
+                faces.append(EditFace(img, tem, root, flag, point_scores=scores))
     if not faces:
         raise FacetexError("no delineated images to edit (each needs its .tem beside it)")
     return faces
 
 
-def _flags(root: Path) -> dict[str, float]:
-    """Fit-quality scores that ``delineate`` wrote (``delineation.csv``: image, expected_nme), if any."""
+def _flags(root: Path) -> dict[str, tuple[float | None, list[float] | None]]:
+    """What ``delineate`` wrote of each image's fit (``delineation.csv``): its expected error and every
+    point's score, when there (a damaged table counts as none)."""
     import csv
+    import math
 
     p = root / "delineation.csv"
     if not p.exists():
         return {}
+    out = {}
     try:
         with open(p, newline="") as fh:
-            return {r["image"]: float(r["expected_nme"]) for r in csv.DictReader(fh)
-                    if r.get("image") and r.get("expected_nme")}
+            for r in csv.DictReader(fh):
+                if not r.get("image"):
+                    continue
+                e = float(r["expected_nme"]) if r.get("expected_nme") else None
+                scores = [float(v) for v in r["point_scores"].split(";")] if r.get("point_scores") else None
+                if scores is not None and not all(math.isfinite(v) for v in scores):
+                    scores = None
+                out[r["image"]] = (e, scores)
     except (OSError, ValueError, KeyError):
         return {}
+    return out
 
 
 class EditorServer(ThreadingHTTPServer):
@@ -304,7 +318,10 @@ class Handler(BaseHTTPRequestHandler):
         return {"id": k, "name": face.image.name, "width": w, "height": h, "points": template.points.tolist(),
                 "lines": [list(ln.indices) for ln in template.lines], "mirror": pairs,
                 "regions": {str(i): r for i, r in regions.items()}, "layout": layout.name if layout else None,
-                "flag": face.flag}
+                "flag": face.flag,
+                # the points delineate was least sure of; none once the template no longer has its points
+                "point_scores": face.point_scores if face.point_scores is not None and face.saved == 0
+                and len(face.point_scores) == template.n_points else None}
 
     def _save(self, face: EditFace, template, points: np.ndarray) -> None:
         from facetex.core.files import atomic_write_bytes

@@ -29,7 +29,7 @@ from facetex.verbs.registry import (Inputs, Param, Verb, choice, common, declare
 SHOW_WORST = 10
 #: The table ``delineate`` keeps in its output folder, one row per delineated face.
 TABLE = "delineation.csv"
-TABLE_COLUMNS = ["image", "face", "template", "expected_nme", "flagged", "worst_points"]
+TABLE_COLUMNS = ["image", "face", "template", "expected_nme", "flagged", "worst_points", "point_scores"]
 
 
 # --------------------------------------------------------------------------- the library calls
@@ -338,7 +338,9 @@ def _delineate_one(path: Path, model, out: Path, values):
             rows.append({"image": path.name, "face": k, "template": tem.name,
                          "expected_nme": "" if e != e else f"{e:.4f}",
                          "flagged": "yes" if flag is not None and e == e and e > flag else "",
-                         "worst_points": ";".join(str(int(i)) for i in worst)})
+                         "worst_points": ";".join(str(int(i)) for i in worst),
+                         # every point's uncertainty, in point order: what the editor colours points by
+                         "point_scores": ";".join(f"{v:.3f}" for v in d.point_scores)})
         return rows, written
     except FacetexError as exc:
         return exc if exc.path else FacetexError(exc.reason, path, param=exc.param, hint=exc.hint)

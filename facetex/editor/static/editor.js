@@ -65,9 +65,21 @@ async function load(k) {
   Object.assign(ed, { current: k, face, img, points: face.points.map((p) => p.slice()),
     saved: face.points.map((p) => p.slice()), selected: new Set(), moved: new Set(), undo: [], redo: [] });
   $("title").textContent = face.name;
-  renderList(); fit(); status(`${face.points.length} points${face.layout ? " · " + face.layout : ""}`);
+  const unsure = face.point_scores ? face.point_scores.filter((v) => v > UNSURE).length : 0;
+  renderList(); fit();
+  status(`${face.points.length} points${face.layout ? " · " + face.layout : ""}` +
+         (unsure ? ` · ${unsure} unsure (magenta): check them first` : ""));
 }
 ed.load = load;
+
+// Delineate's per-point uncertainty (inter-pupil distances): sure points red as ever, unsure ones
+// magenta and larger-looking, so the eye goes to them first.
+const UNSURE = 0.05;
+function pointColour(i) {
+  const s = ed.face.point_scores;
+  return s && s[i] > UNSURE ? "#ff2bd6" : "#ff3b3b";
+}
+ed.pointColour = pointColour;
 
 function draw() {
   ctx.setTransform(1, 0, 0, 1, 0, 0);
@@ -87,7 +99,7 @@ function draw() {
   ed.points.forEach(([px, py], i) => {
     const [x, y] = ed.imageToScreen(px, py);
     ctx.beginPath(); ctx.arc(x, y, ed.selected.has(i) ? 4.5 : 3, 0, 2 * Math.PI);
-    ctx.fillStyle = ed.selected.has(i) ? "#ffd21f" : (ed.moved.has(i) ? "#3fa9ff" : "#ff3b3b");
+    ctx.fillStyle = ed.selected.has(i) ? "#ffd21f" : (ed.moved.has(i) ? "#3fa9ff" : pointColour(i));
     ctx.fill();
     if (numbers) { ctx.fillStyle = "#fff"; ctx.font = "10px sans-serif"; ctx.fillText(String(i), x + 4, y - 4); }
   });
