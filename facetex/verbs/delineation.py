@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Sequence
 
 from facetex.core.errors import FacetexError
-from facetex.verbs.files import Result, faces as read_inputs
+from facetex.verbs.files import Result, cached_model, faces as read_inputs
 
 if TYPE_CHECKING:
     import numpy as np
@@ -284,17 +284,7 @@ def _model(path_, ctx):
 
     if path_ is None:
         return asm.load_model(None)
-    p = Path(path_)
-    try:
-        st = p.stat()
-        key = ("asm", str(p.resolve()), st.st_size, st.st_mtime_ns)
-    except OSError:
-        return asm.load_model(p)  # it says what is wrong, naming the file
-    model = ctx.models.get(key)
-    if model is None:
-        model = asm.load_model(p)
-        ctx.models.put(key, model)
-    return model
+    return cached_model(path_, ctx, "asm", asm.load_model)
 
 
 def _delineate_one(path: Path, model, out: Path, values):

@@ -64,6 +64,22 @@ def face(path, values: dict):
     return read_face(path, layout=values.get("layout"))
 
 
+def cached_model(path_, ctx, kind: str, load: Callable):
+    """``load(path)`` once per run for the same file (same path, size and time): a job's items all share a
+    model. A file that cannot be read is ``load``'s to report, naming it."""
+    p = Path(path_)
+    try:
+        st = p.stat()
+        key = (kind, str(p.resolve()), st.st_size, st.st_mtime_ns)
+    except OSError:
+        return load(p)
+    model = ctx.models.get(key)
+    if model is None:
+        model = load(p)
+        ctx.models.put(key, model)
+    return model
+
+
 def run_per_face(inputs: Sequence[Path], output: Path, values: dict, ctx, make: Callable, desc: str,
                  extra_inputs: Sequence[Path] = ()) -> Result:
     """The per-face verb ``make(face) -> Face`` on every input, written to :func:`each_outputs` (on all cores,

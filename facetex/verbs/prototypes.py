@@ -11,7 +11,7 @@ from facetex.core.errors import FacetexError
 from facetex.io.names import tem_path_for
 from facetex.types.options import ALIGNMENTS, REGIONS
 from facetex.verbs import params
-from facetex.verbs.files import Result, each_outputs, face, faces, run_per_face
+from facetex.verbs.files import Result, cached_model, each_outputs, face, faces, run_per_face
 from facetex.verbs.registry import (Inputs, Param, Verb, amount, choice, common, declare, optional, path, switch,
                                     text)
 
@@ -117,17 +117,7 @@ def load_face_model(path_, ctx):
     """A face model file, loaded once per run for the same file (a job's items all share it)."""
     from facetex.stats.model import FaceModel
 
-    p = Path(path_)
-    try:
-        st = p.stat()
-        key = ("face model", str(p.resolve()), st.st_size, st.st_mtime_ns)
-    except OSError:
-        return FaceModel.load(p)  # it says what is wrong, naming the file
-    model = ctx.models.get(key)
-    if model is None:
-        model = FaceModel.load(p)
-        ctx.models.put(key, model)
-    return model
+    return cached_model(path_, ctx, "face model", FaceModel.load)
 
 
 TRANSFORM = declare(Verb(
