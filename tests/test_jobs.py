@@ -207,9 +207,11 @@ output = "g"
     assert not (tmp_path / "out").exists()
 
 
-def _slow_job(folder: Path, london: Path) -> Path:
-    faces = sorted(london.glob("*_03.jpg"))[:12]
+def _transform_job(folder: Path, london: Path, n: int, mirrored: bool = False) -> Path:
+    """A job of ``n`` textured transforms of London faces (then their mirror images, if asked)."""
+    faces = sorted(london.glob("*_03.jpg"))[:n]
     job = folder / "job.toml"
+    mirror = '[[step]]\nname = "mirrored"\nverb = "mirror"\ninputs = ["@older"]\n' if mirrored else ""
     job.write_text(f"""
 [job]
 output = "out"
@@ -219,12 +221,12 @@ verb = "transform"
 inputs = {[str(p) for p in faces]!r}
 from = "{DEMO}/young_textured.png"
 to = "{DEMO}/old_textured.png"
-[[step]]
-name = "mirrored"
-verb = "mirror"
-inputs = ["@older"]
-""".replace("'", '"'))
+""".replace("'", '"') + mirror)
     return job
+
+
+def _slow_job(folder: Path, london: Path) -> Path:
+    return _transform_job(folder, london, 12, mirrored=True)
 
 
 def test_a_killed_run_finishes_when_run_again_with_identical_outputs(tmp_path, london):
@@ -253,19 +255,7 @@ def test_a_killed_run_finishes_when_run_again_with_identical_outputs(tmp_path, l
 
 
 def _thirty_transforms(folder: Path, london: Path) -> Path:
-    faces = sorted(london.glob("*_03.jpg"))[:30]
-    job = folder / "job.toml"
-    job.write_text(f"""
-[job]
-output = "out"
-[[step]]
-name = "older"
-verb = "transform"
-inputs = {[str(p) for p in faces]!r}
-from = "{DEMO}/young_textured.png"
-to = "{DEMO}/old_textured.png"
-""".replace("'", '"'))
-    return job
+    return _transform_job(folder, london, 30)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
