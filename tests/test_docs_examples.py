@@ -55,7 +55,8 @@ def test_the_readme_is_a_door():
     setup = [c for lang, c, before in blocks(ROOT / "README.md") if "set-up" in before[-200:]]
     assert setup == ["\n".join(SETUP) + "\n"]
     ci = (ROOT / ".ci" / "run").read_text()
-    assert "set-up" in ci and "README.md" in ci  # CI takes its two commands from the README
+    assert "set-up" in ci and "README.md" in ci  # CI checks the README's block ...
+    assert all(line in ci.splitlines() for line in SETUP)  # ... and runs the same two lines as they are
 
 
 @pytest.fixture(scope="module")
